@@ -1,0 +1,89 @@
+"""Omnimagnet current map and saturation (pure numpy; physics.md section 6).
+
+An Omnimagnet's far field is a point dipole m = R_WC A i, with i [A] the three coil currents, A
+[A m^2/A] its 3x3 gain matrix in the coil frame C (A = a I3 with a = 4.94 "estimate" or 8.15
+"tuned" in public lab code) and R_WC the coil frame's orientation in the world. Each coil current is
+limited to |i_k| <= i_max (amplifiers: 15 A).
+
+A rotating dipole m(t) = M (u cos(Omega t) + v sin(Omega t)) needs the currents
+i(t) = A^-1 R_WC^T m(t), two of them in quadrature. When a limit binds, the whole current vector is
+scaled (clipping each coil separately would turn the dipole): instantaneously by ``saturate_currents``,
+and for a whole rotation by ``max_rotating_dipole_strength``, the largest M whose currents stay within
+the limits at every phase, so the realised dipole still rotates at constant strength about the
+commanded axis.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_eddy.physics.dipole import check_finite, check_vector3, rotating_dipole, rotation_basis
+
+ESTIMATED_GAIN = 4.94  # A m^2 per A, public lab code ("estimate")
+TUNED_GAIN = 8.15  # A m^2 per A, public lab code ("tuned")
+
+
+@dataclass(frozen=True)
+class Omnimagnet:
+    """One Omnimagnet: gain matrix ``gain`` A (3x3, coil frame) [A m^2/A], per-coil current limit
+    ``current_limit`` [A], orientation ``R_WC`` (3x3 rotation, coil frame in world) and position
+    ``p_WC`` [m] of its centre in the world."""
+    p_WC: np.ndarray
+    gain: np.ndarray = field(default_factory=lambda: ESTIMATED_GAIN * np.eye(3))
+    current_limit: float = 15.0
+    R_WC: np.ndarray = field(default_factory=lambda: np.eye(3))
+
+    def __post_init__(self):
+        object.__setattr__(self, "p_WC", check_vector3("p_WC", self.p_WC, nonzero=False).reshape(3))
+        gain = check_finite("gain", self.gain)
+        if gain.ndim == 0:
+            gain = float(gain) * np.eye(3)
+        if gain.shape != (3, 3) or abs(np.linalg.det(gain)) < 1e-12:
+            raise ValueError(f"gain must be a positive scalar or an invertible 3x3 matrix, got {self.gain!r}")
+        object.__setattr__(self, "gain", gain)
+        limit = float(check_finite("current_limit", self.current_limit))
+        if limit <= 0:
+            raise ValueError(f"current_limit must be > 0 A, got {self.current_limit!r}")
+        object.__setattr__(self, "current_limit", limit)
+        R = check_finite("R_WC", self.R_WC)
+        if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise ValueError(f"R_WC must be a 3x3 rotation matrix, got {self.R_WC!r}")
+        object.__setattr__(self, "R_WC", R)
+
+    def currents_for_dipole(self, m_W):
+        """Coil currents i = A^-1 R_WC^T m [A] (..., 3) producing the world-frame dipole ``m_W`` (..., 3)."""
+        m_C = np.asarray(m_W, dtype=float) @ self.R_WC  # rows: R_WC^T m
+        return np.linalg.solve(self.gain, m_C[..., None])[..., 0]
+
+    def dipole_for_currents(self, currents):
+        """World-frame dipole m = R_WC A i [A m^2] (..., 3) for coil currents ``currents`` (..., 3)."""
+        i = np.asarray(currents, dtype=float)
+        return i @ (self.R_WC @ self.gain).T
+
+    def rotating_currents(self, t, dipole_strength, axis, freq_hz, phase=0.0):
+        """Unsaturated currents i(t) [A] (..., 3) for a dipole rotating about ``axis`` (world)."""
+        return self.currents_for_dipole(rotating_dipole(t, dipole_strength, axis, freq_hz, phase))
+
+    def max_rotating_dipole_strength(self, axis):
+        """Largest M [A m^2] (...) whose rotating currents stay within the limit at every phase.
+
+        Per unit M the currents are i(t) = a cos(Omega t) + b sin(Omega t), a = A^-1 R^T u,
+        b = A^-1 R^T v, so coil k peaks at sqrt(a_k^2 + b_k^2); M_max = i_max / max_k of that peak.
+        """
+        u, v = rotation_basis(axis)
+        a = self.currents_for_dipole(u)
+        b = self.currents_for_dipole(v)
+        peak_per_unit_m = np.max(np.hypot(a, b), axis=-1)
+        return self.current_limit / peak_per_unit_m
+
+
+def saturate_currents(currents, current_limit):
+    """Scales the whole current vector (..., 3) so no |i_k| exceeds ``current_limit`` [A].
+
+    Returns (saturated currents, scale in (0, 1]); the scale is 1 where no limit binds. Scaling the
+    vector keeps the dipole's direction, where clipping each coil would turn it.
+    """
+    i = check_finite("currents", currents)
+    peak = np.max(np.abs(i), axis=-1, keepdims=True)
+    scale = np.minimum(1.0, current_limit / np.where(peak > 0, peak, 1.0))
+    return i * scale, scale[..., 0]

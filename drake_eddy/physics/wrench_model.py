@@ -1,0 +1,233 @@
+"""Eddy-current force and torque on a conducting sphere near rotating dipole sources (pure numpy).
+
+Three models (physics.md sections 2-4), all time-averaged over one rotation and all returning the
+wrench as a Drake SpatialForce vector ``[tau; f]`` (..., 6) in the world frame, torque about the sphere
+centre, SI units (N m, N):
+
+- ``induced_dipole_wrench`` / ``induced_dipole_wrench_multi``: the truth model used by the simulator.
+  The sphere carries the induced moment m_s = (4 pi r^3/mu0) beta(X) B of the classical polarizability;
+  force and torque are the phasor averages of m_s . grad B and m_s x B.
+- ``continuous_wrench``: the seed paper's continuous-position model (its Eqs. 2-16, f_theta = 0), the
+  controller's belief, interpolating five canonical values from a pluggable canonical model.
+- ``canonical_position_wrench``: the earlier three-mode model of Pham et al., defined only where the
+  sphere sits at theta = 0, 90 or 180 degrees from the source's rotation axis.
+
+Arguments: ``p`` is the sphere centre minus the source dipole centre [m] (..., 3); ``axis`` the
+source's rotation axis (..., 3), normalised inside; ``dipole_strength`` M [A m^2] >= 0;
+``freq_hz`` the rotation frequency f [Hz] >= 0; ``radius`` r [m] >= 0; ``conductivity`` sigma
+[S/m] >= 0. Leading batch dimensions broadcast. Invalid input raises ValueError naming the argument.
+"""
+
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from drake_eddy.physics.dipole import (
+    MU0,
+    check_nonnegative,
+    check_vector3,
+    dipole_field,
+    dipole_field_gradient,
+    rotating_dipole_phasor,
+    unit,
+)
+
+_SERIES_BELOW_X = 0.01  # below this X the closed form loses digits to cancellation; use the series
+
+
+def dimensionless_frequency(freq_hz, radius, conductivity):
+    """X = Omega mu0 sigma r^2 = 2 (r/delta)^2 (dimensionless), Omega = 2 pi f, delta the skin depth."""
+    f = check_nonnegative("freq_hz", freq_hz)
+    r = check_nonnegative("radius", radius)
+    sigma = check_nonnegative("conductivity", conductivity)
+    return 2.0 * np.pi * f * MU0 * sigma * r**2
+
+
+def polarizability_of_x(x):
+    """beta(X) = -1/2 [1 - 3/(kr)^2 + 3 cot(kr)/(kr)], (kr)^2 = i X, for X >= 0 (complex, same shape).
+
+    beta' < 0 (repulsion), beta'' > 0 (drag along the rotation). For X < 0.01 the Taylor series
+    beta = z/30 + z^2/315 + z^3/3150 + z^4/31185 (z = i X) replaces the closed form, whose terms of
+    size 3/X cancel there.
+    """
+    x = check_nonnegative("X", x)
+    small = x < _SERIES_BELOW_X
+    z2 = 1j * np.where(small, 1.0, x)  # (kr)^2; placeholder 1 where the series is used
+    kr = np.sqrt(z2)  # principal root: Im(kr) > 0, so exp(2 i kr) decays for large X
+    e = np.exp(2j * kr)
+    cot = 1j * (e + 1.0) / (e - 1.0)
+    closed = -0.5 * (1.0 - 3.0 / z2 + 3.0 * cot / kr)
+    zs = 1j * x
+    series = zs / 30.0 + zs**2 / 315.0 + zs**3 / 3150.0 + zs**4 / 31185.0
+    return np.where(small, series, closed)
+
+
+def polarizability(freq_hz, radius, conductivity):
+    """Complex polarizability beta(X) of a conducting sphere (physics.md section 2)."""
+    return polarizability_of_x(dimensionless_frequency(freq_hz, radius, conductivity))
+
+
+class CanonicalValues(NamedTuple):
+    """The five canonical components at distance rho (each an array of the broadcast batch shape).
+
+    f_rho_0, f_rho_90 [N]: radial force at theta = 0 and 90 deg; f_phi_90 [N]: azimuthal force at
+    90 deg; tau_rho_0 [N m]: radial torque at 0 deg; tau_theta_90 [N m]: polar torque at 90 deg.
+    """
+    f_rho_0: np.ndarray
+    f_rho_90: np.ndarray
+    f_phi_90: np.ndarray
+    tau_rho_0: np.ndarray
+    tau_theta_90: np.ndarray
+
+
+CanonicalModel = Callable[..., CanonicalValues]
+"""A canonical model: ``(rho, dipole_strength, freq_hz, radius, conductivity) -> CanonicalValues``."""
+
+
+def canonical_values(rho, dipole_strength, freq_hz, radius, conductivity):
+    """The truth (far-field induced-dipole) canonical values, closed form (physics.md section 2):
+
+    F0 = mu0 M^2 r^3 / rho^7, T0 = mu0 M^2 r^3 / rho^6,
+    f_rho_0 = -(3 beta'/(8 pi)) 2 F0, f_rho_90 = -(3 beta'/(8 pi)) 5 F0, f_phi_90 = (9 beta''/(8 pi)) F0,
+    tau_rho_0 = (beta''/(4 pi)) T0, tau_theta_90 = (beta''/(2 pi)) T0.
+    """
+    rho = check_nonnegative("rho", rho)
+    if np.any(rho == 0):
+        raise ValueError("rho must be > 0 (the sphere cannot sit at the dipole)")
+    m = check_nonnegative("dipole_strength", dipole_strength)
+    r = check_nonnegative("radius", radius)
+    beta = polarizability(freq_hz, r, conductivity)
+    t0 = MU0 * m**2 * r**3 / rho**6
+    f0 = t0 / rho
+    repulsion = -3.0 * beta.real / (8.0 * np.pi) * f0
+    return CanonicalValues(
+        f_rho_0=2.0 * repulsion,
+        f_rho_90=5.0 * repulsion,
+        f_phi_90=9.0 * beta.imag / (8.0 * np.pi) * f0,
+        tau_rho_0=beta.imag / (4.0 * np.pi) * t0,
+        tau_theta_90=beta.imag / (2.0 * np.pi) * t0,
+    )
+
+
+def induced_dipole_wrench_multi(p, axes, dipole_strengths, freqs_hz, radius, conductivity, phases=None):
+    """Truth wrench [tau; f] (..., 6) on the sphere from S sources at once.
+
+    ``p`` (..., S, 3): sphere centre minus each source centre; ``axes`` (..., S, 3); ``dipole_strengths``,
+    ``freqs_hz`` and ``phases`` [rad] (..., S). Sources at the same frequency interfere: their field
+    phasors (with the rotation phases of ``dipole.rotating_dipole_phasor``) add before the force and
+    torque are formed. Sources at different frequencies add their time-averaged wrenches.
+    """
+    p = check_vector3("p", p)
+    if np.any(np.linalg.norm(p, axis=-1) == 0):
+        raise ValueError("p must be nonzero: the sphere centre cannot sit at a dipole")
+    axes = check_vector3("axis", axes)
+    m = check_nonnegative("dipole_strength", dipole_strengths)
+    f = check_nonnegative("freq_hz", freqs_hz)
+    r = check_nonnegative("radius", radius)
+    sigma = check_nonnegative("conductivity", conductivity)
+    phases = np.zeros_like(f) if phases is None else np.asarray(phases, dtype=float)
+
+    m_tilde = rotating_dipole_phasor(m, axes, phases)  # (..., S, 3)
+    field = dipole_field(p, m_tilde)  # (..., S, 3)
+    gradient = dipole_field_gradient(p, m_tilde)  # (..., S, 3, 3)
+    f = np.broadcast_to(f, field.shape[:-1])
+    scale = 4.0 * np.pi * np.asarray(r, dtype=float) ** 3 / MU0  # induced moment per unit beta and field
+
+    batch = np.broadcast_shapes(field.shape[:-2], np.shape(scale), np.shape(sigma))
+    wrench = np.zeros(batch + (6,))
+    for freq in np.unique(f):
+        same = (f == freq)[..., None]  # sources that interfere with each other
+        b = np.sum(np.where(same, field, 0.0), axis=-2)
+        g = np.sum(np.where(same[..., None], gradient, 0.0), axis=-3)
+        moment = (scale * polarizability(freq, r, sigma))[..., None] * b  # induced moment m_s
+        force = 0.5 * np.real(np.einsum("...j,...ij->...i", moment, np.conj(g)))
+        torque = 0.5 * np.real(np.cross(moment, np.conj(b)))
+        wrench = wrench + np.concatenate([torque, force], axis=-1)
+    return wrench
+
+
+def induced_dipole_wrench(p, axis, dipole_strength, freq_hz, radius, conductivity):
+    """Truth wrench [tau; f] (..., 6) on the sphere from one rotating source (physics.md section 2)."""
+    p = np.asarray(p, dtype=float)[..., None, :]
+    axis = np.asarray(axis, dtype=float)[..., None, :]
+    m = np.asarray(dipole_strength, dtype=float)[..., None]
+    f = np.asarray(freq_hz, dtype=float)[..., None]
+    return induced_dipole_wrench_multi(p, axis, m, f, radius, conductivity)
+
+
+def spherical_frame(p, axis):
+    """Spherical frame of the sphere about a source (seed Fig. 2).
+
+    Returns (rho, theta, i_rho, i_theta, i_phi): rho = |p| [m], theta = atan2(|w x p|, w . p) in
+    [0, pi], i_rho = p/rho, i_phi = (w x p)/|w x p|, i_theta = i_phi x i_rho. On the axis
+    (theta = 0 or pi) i_phi and i_theta are undefined and returned as zero vectors.
+    """
+    p = check_vector3("p", p)
+    rho = np.linalg.norm(p, axis=-1)
+    if np.any(rho == 0):
+        raise ValueError("p must be nonzero: the sphere centre cannot sit at the dipole")
+    w = unit("axis", axis)
+    w_cross_p = np.cross(w, p)
+    s = np.linalg.norm(w_cross_p, axis=-1)
+    theta = np.arctan2(s, np.sum(w * p, axis=-1))
+    i_rho = p / rho[..., None]
+    on_axis = s <= 1e-12 * rho
+    i_phi = np.where(on_axis[..., None], 0.0, w_cross_p / np.where(on_axis, 1.0, s)[..., None])
+    i_theta = np.cross(i_phi, i_rho)
+    return rho, theta, i_rho, i_theta, i_phi
+
+
+def continuous_wrench(p, axis, dipole_strength, freq_hz, radius, conductivity, canonical=None,
+                      f_theta_correction=False):
+    """The seed's continuous-position model, wrench [tau; f] (..., 6) (physics.md section 3):
+
+    f_rho = (c0 - c90)/2 cos(2 theta) + (c0 + c90)/2 with c0, c90 = f_rho_0, f_rho_90;
+    f_phi = f_phi_90 sin(theta); tau_rho = tau_rho_0 cos(theta); tau_theta = tau_theta_90 sin(theta);
+    f_theta = tau_phi = 0; f = f_rho i_rho + f_phi i_phi, tau = tau_rho i_rho + tau_theta i_theta.
+    On the axis this is f = f_rho i_rho, tau = tau_rho i_rho.
+
+    ``canonical``: canonical model ``(rho, M, f, r, sigma) -> CanonicalValues`` (default: the truth
+    ``canonical_values``). ``f_theta_correction``: add the physical f_theta =
+    -((f_rho_90 - f_rho_0)/6) sin(2 theta) along i_theta, which the published model omits (off by default).
+    """
+    rho, theta, i_rho, i_theta, i_phi = spherical_frame(p, axis)
+    canonical = canonical_values if canonical is None else canonical
+    c = canonical(rho, dipole_strength, freq_hz, radius, conductivity)
+    cos_t, sin_t = np.cos(theta), np.sin(theta)
+    f_rho = 0.5 * (c.f_rho_0 - c.f_rho_90) * np.cos(2.0 * theta) + 0.5 * (c.f_rho_0 + c.f_rho_90)
+    f_phi = c.f_phi_90 * sin_t
+    tau_rho = c.tau_rho_0 * cos_t
+    tau_theta = c.tau_theta_90 * sin_t
+    force = f_rho[..., None] * i_rho + f_phi[..., None] * i_phi
+    if f_theta_correction:
+        f_theta = -(c.f_rho_90 - c.f_rho_0) / 6.0 * np.sin(2.0 * theta)
+        force = force + f_theta[..., None] * i_theta
+    torque = tau_rho[..., None] * i_rho + tau_theta[..., None] * i_theta
+    return np.concatenate([torque, force], axis=-1)
+
+
+CANONICAL_THETAS = (0.0, 0.5 * np.pi, np.pi)
+"""The three canonical positions of Pham et al.'s model [rad]."""
+
+
+def canonical_theta_error(p, axis):
+    """Distance [rad] of theta from the nearest canonical angle (0, 90 or 180 deg), shape (...)."""
+    _, theta, _, _, _ = spherical_frame(p, axis)
+    return np.min(np.abs(theta[..., None] - np.asarray(CANONICAL_THETAS)), axis=-1)
+
+
+def canonical_position_wrench(p, axis, dipole_strength, freq_hz, radius, conductivity, canonical=None,
+                              tolerance_rad=1e-6):
+    """The three-mode model of Pham et al. (physics.md section 4), wrench [tau; f] (..., 6).
+
+    Defined only at theta = 0 (f = f_rho_0 i_rho, tau = tau_rho_0 i_rho), theta = 180 deg (tau reversed)
+    and theta = 90 deg (f = f_rho_90 i_rho + f_phi_90 i_phi, tau = tau_theta_90 i_theta), where it equals
+    the continuous model. Raises ValueError when any pose is more than ``tolerance_rad`` from canonical.
+    """
+    error = canonical_theta_error(p, axis)
+    if np.any(error > tolerance_rad):
+        raise ValueError(
+            f"axis does not put the sphere at a canonical position (theta 0, 90 or 180 deg): "
+            f"largest deviation {np.degrees(np.max(error)):.4g} deg > tolerance "
+            f"{np.degrees(tolerance_rad):.4g} deg")
+    return continuous_wrench(p, axis, dipole_strength, freq_hz, radius, conductivity, canonical=canonical)

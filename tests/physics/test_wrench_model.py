@@ -1,0 +1,357 @@
+"""Tests of the eddy-current wrench models against physics.md and against independent methods."""
+
+import numpy as np
+import pytest
+
+from drake_eddy.physics.dipole import MU0, dipole_field, rotating_dipole
+from drake_eddy.physics.wrench_model import (
+    canonical_position_wrench,
+    canonical_values,
+    continuous_wrench,
+    dimensionless_frequency,
+    induced_dipole_wrench,
+    induced_dipole_wrench_multi,
+    polarizability,
+    polarizability_of_x,
+    spherical_frame,
+)
+
+# physics.md section 5, canonical case (the paper's FEA set-up).
+CANONICAL = dict(dipole_strength=200.0, freq_hz=10.0, radius=0.05, conductivity=5.8e7)
+RHO = 0.5
+COPPER_RIG = dict(dipole_strength=40.0, freq_hz=10.0, radius=0.02, conductivity=5.8e7)
+
+
+def random_rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q @ np.diag(np.sign(np.diag(r)))
+    return q if np.linalg.det(q) > 0 else -q
+
+
+def pose_at_theta(axis, theta, rho, azimuth_vector):
+    """p at polar angle theta from ``axis`` (unit), in the plane spanned by axis and azimuth_vector."""
+    e = azimuth_vector - axis * (azimuth_vector @ axis)
+    e /= np.linalg.norm(e)
+    return rho * (np.cos(theta) * axis + np.sin(theta) * e)
+
+
+def mode_sum_polarizability(x, n_modes=200000):
+    """beta(X) = sum_n 3/(n pi)^2 i y_n/(1 - i y_n), y_n = X/(n pi)^2 (physics.md section 2), with the
+    tail beyond n_modes summed in its small-y form 3 i X/(n pi)^4."""
+    n = np.arange(1, n_modes + 1, dtype=float)
+    k2 = (n * np.pi) ** 2
+    y = x / k2
+    head = np.sum(3.0 / k2 * 1j * y / (1.0 - 1j * y))
+    tail = 3j * x / np.pi**4 / (3.0 * n_modes**3)  # sum_{n>N} n^-4 ~ 1/(3 N^3)
+    return head + tail
+
+
+class TestPolarizability:
+    def test_canonical_case(self):
+        x = dimensionless_frequency(**{k: CANONICAL[k] for k in ("freq_hz", "radius", "conductivity")})
+        assert x == pytest.approx(11.449, abs=5e-4)
+        beta = polarizability(10.0, 0.05, 5.8e7)
+        assert beta.real == pytest.approx(-0.180963, abs=1e-6)
+        assert beta.imag == pytest.approx(0.177560, abs=1e-6)
+
+    @pytest.mark.parametrize("x", [1e-3, 0.0099, 0.0101, 0.1, 1.0, 11.449, 100.0, 1e3])
+    def test_matches_mode_sum(self, x):
+        assert polarizability_of_x(x) == pytest.approx(mode_sum_polarizability(x), rel=1e-6)
+
+    def test_low_frequency_limit(self):
+        for x in (1e-4, 1e-3, 1e-2, 0.02):
+            expected = 1j * x / 30 - x**2 / 315
+            beta = polarizability_of_x(x)
+            assert beta.imag == pytest.approx(expected.imag, rel=x)  # next term is O(X^3)
+            assert beta.real == pytest.approx(expected.real, rel=x)
+
+    def test_high_frequency_limit(self):
+        beta = polarizability_of_x(np.array([1e4, 1e6, 1e8]))
+        assert np.all(np.isfinite(beta))
+        # beta -> -1/2 + (3/2)/(kr) as X grows: the error falls like X^-1/2.
+        assert np.abs(beta + 0.5) == pytest.approx(1.5 / np.sqrt([1e4, 1e6, 1e8]), rel=0.02)
+
+    def test_signs_and_peak(self):
+        x = np.linspace(0.05, 60, 20000)
+        beta = polarizability_of_x(x)
+        assert np.all(beta.real < 0) and np.all(beta.imag > 0)
+        assert x[np.argmax(beta.imag)] == pytest.approx(11.6, abs=0.1)
+
+    def test_zero_conductivity_gives_zero(self):
+        assert polarizability(10.0, 0.02, 0.0) == 0
+
+    def test_continuous_across_series_switch(self):
+        below, above = polarizability_of_x(np.array([0.01 - 1e-9, 0.01 + 1e-9]))
+        slope = 1j / 30 - 2 * 0.01 / 315  # d beta / dX near X = 0.01
+        assert abs(above - below - 2e-9 * slope) < 1e-9 * abs(above)
+
+    @pytest.mark.parametrize("name, args", [
+        ("freq_hz", (-1.0, 0.02, 5.8e7)), ("radius", (10.0, -0.02, 5.8e7)),
+        ("conductivity", (10.0, 0.02, -1.0)), ("radius", (10.0, np.nan, 5.8e7))])
+    def test_bad_input(self, name, args):
+        with pytest.raises(ValueError, match=name):
+            polarizability(*args)
+
+
+class TestCanonicalValues:
+    def test_canonical_case_table(self):
+        c = canonical_values(RHO, **CANONICAL)
+        # physics.md section 5, to 4 significant digits.
+        for value, expected in zip(c, (3.4745e-5, 8.6862e-5, 5.1137e-5, 5.6819e-6, 1.1364e-5)):
+            assert float(value) == pytest.approx(expected, rel=1e-4)
+
+    def test_rig_like_case(self):
+        c = canonical_values(0.15, **COPPER_RIG)
+        assert dimensionless_frequency(10.0, 0.02, 5.8e7) == pytest.approx(1.83, abs=0.005)
+        assert c.f_rho_0 == pytest.approx(2.32e-5, rel=5e-3)  # given to 3 significant digits
+        assert c.f_phi_90 == pytest.approx(1.99e-4, rel=5e-3)  # given to 3 significant digits
+        assert c.tau_rho_0 == pytest.approx(6.65e-6, rel=5e-3)  # given to 3 significant digits
+
+    def test_far_field_ratios(self):
+        c = canonical_values(np.array([0.1, 0.3, 1.0]), **COPPER_RIG)
+        np.testing.assert_allclose(c.f_rho_90 / c.f_rho_0, 2.5)
+        np.testing.assert_allclose(c.tau_theta_90 / c.tau_rho_0, 2.0)
+
+    def test_low_frequency_limits(self):
+        """physics.md section 5 closed forms for X << 1 (f in Hz)."""
+        m, r, rho, sigma = 40.0, 0.02, 0.15, 5.8e7
+        for f, rel_torque, rel_force in ((0.01, 1e-4, 1e-4), (1.0 / 1.83, 0.01, 0.01), (2.0 / 1.83, 0.04, 0.04)):
+            c = canonical_values(rho, m, f, r, sigma)
+            tau_rho_0 = f * sigma * MU0**2 * m**2 * r**5 / (60 * rho**6)
+            f_phi_90 = 3 * f * sigma * MU0**2 * m**2 * r**5 / (40 * rho**7)
+            f_rho_0 = 2 * np.pi / 210 * f**2 * sigma**2 * MU0**3 * m**2 * r**7 / rho**7
+            assert c.tau_rho_0 == pytest.approx(tau_rho_0, rel=rel_torque)
+            assert c.f_phi_90 == pytest.approx(f_phi_90, rel=rel_torque)
+            assert c.f_rho_0 == pytest.approx(f_rho_0, rel=rel_force)
+
+    def test_truth_model_at_canonical_positions(self):
+        """The phasor truth model (a second method) reproduces the closed-form canonical values."""
+        c = canonical_values(RHO, **CANONICAL)
+        w = np.array([0.0, 0.0, 1.0])
+        on_axis = induced_dipole_wrench(RHO * w, w, **CANONICAL)
+        np.testing.assert_allclose(on_axis, [0, 0, c.tau_rho_0, 0, 0, c.f_rho_0], atol=1e-12)
+        side = induced_dipole_wrench([RHO, 0, 0], w, **CANONICAL)  # i_rho = x, i_phi = y, i_theta = -z
+        np.testing.assert_allclose(side, [0, 0, -c.tau_theta_90, c.f_rho_90, c.f_phi_90, 0], atol=1e-12)
+
+
+def time_domain_wrench(p_sources, axes, strengths, freqs, radius, conductivity, period, n_modes=300,
+                       steps_per_period=2000, periods=3):
+    """Brute-force time-averaged wrench, independent of the polarizability and of phasor averaging.
+
+    The sphere's induced moment is the sum of its eddy-current decay modes (physics.md's mode sum):
+    tau_n dm_n/dt + m_n = -c_n tau_n dB/dt with tau_n = mu0 sigma r^2/(n pi)^2 and
+    c_n = 3/(n pi)^2 4 pi r^3/mu0, driven by the real, time-varying field B(t) of the rotating sources.
+    Integrated exactly for piecewise-constant dB/dt; force sum_j m_j dB_j/dp_i and torque m x B are
+    averaged over the last ``period`` (a common period of all sources).
+    """
+    n = np.arange(1, n_modes + 1, dtype=float)
+    tau = MU0 * conductivity * radius**2 / (n * np.pi) ** 2
+    c = 3.0 / (n * np.pi) ** 2 * 4 * np.pi * radius**3 / MU0
+    h = period / steps_per_period
+    decay = np.exp(-h / tau)[:, None]
+
+    def field_and_gradient(t):
+        b = np.zeros(3)
+        g = np.zeros((3, 3))
+        for p, w, m, f in zip(p_sources, axes, strengths, freqs):
+            moment = rotating_dipole(t, m, w, f)
+            b += dipole_field(p, moment)
+            eps = 1e-7  # central differences of the real field (independent of dipole_field_gradient)
+            for i in range(3):
+                dp = np.zeros(3)
+                dp[i] = eps
+                g[i] += (dipole_field(p + dp, moment) - dipole_field(p - dp, moment)) / (2 * eps)
+        return b, g
+
+    modes = np.zeros((n_modes, 3))
+    b_prev, _ = field_and_gradient(0.0)
+    total = steps_per_period * periods
+    wrench_sum = np.zeros(6)
+    for k in range(1, total + 1):
+        t = k * h
+        b, g = field_and_gradient(t)
+        b_dot = (b - b_prev) / h
+        modes = decay * modes + (1 - decay) * (-(c * tau)[:, None] * b_dot)
+        b_prev = b
+        if k > total - steps_per_period:
+            m_s = modes.sum(axis=0)
+            wrench_sum += np.concatenate([np.cross(m_s, b), g @ m_s])
+    return wrench_sum / steps_per_period
+
+
+class TestTruthAgainstTimeDomain:
+    @pytest.mark.parametrize("axis", [[0, 0, 1.0], [0.3, -0.5, 0.8]])
+    def test_single_source(self, axis):
+        p = np.array([0.11, -0.04, 0.13])
+        expected = induced_dipole_wrench(p, axis, **COPPER_RIG)
+        brute = time_domain_wrench([p], [np.asarray(axis)], [40.0], [10.0], 0.02, 5.8e7, period=0.1)
+        np.testing.assert_allclose(brute, expected, rtol=2e-3, atol=2e-3 * np.abs(expected).max())
+
+    def test_two_sources_same_frequency_interfere(self):
+        p = np.array([[0.1, 0.1, 0.15], [-0.1, 0.1, 0.15]])
+        axes = np.array([[0, 1.0, 0], [0.5, 0, 1.0]])
+        m, f = np.array([40.0, 30.0]), np.array([10.0, 10.0])
+        expected = induced_dipole_wrench_multi(p, axes, m, f, 0.02, 5.8e7)
+        brute = time_domain_wrench(p, axes, m, f, 0.02, 5.8e7, period=0.1)
+        np.testing.assert_allclose(brute, expected, rtol=2e-3, atol=2e-3 * np.abs(expected).max())
+        separate = sum(induced_dipole_wrench(p[k], axes[k], m[k], f[k], 0.02, 5.8e7) for k in range(2))
+        assert np.max(np.abs(expected - separate)) > 0.05 * np.abs(expected).max()  # interference is real
+
+    def test_two_sources_different_frequencies_add(self):
+        p = np.array([[0.1, 0.1, 0.15], [-0.1, 0.1, 0.15]])
+        axes = np.array([[0, 1.0, 0], [0.5, 0, 1.0]])
+        m, f = np.array([40.0, 30.0]), np.array([10.0, 15.0])
+        expected = induced_dipole_wrench_multi(p, axes, m, f, 0.02, 5.8e7)
+        separate = sum(induced_dipole_wrench(p[k], axes[k], m[k], f[k], 0.02, 5.8e7) for k in range(2))
+        np.testing.assert_allclose(expected, separate, rtol=1e-12)
+        brute = time_domain_wrench(p, axes, m, f, 0.02, 5.8e7, period=0.2, steps_per_period=4000, periods=2)
+        np.testing.assert_allclose(brute, expected, rtol=3e-3, atol=3e-3 * np.abs(expected).max())
+
+
+class TestContinuousModel:
+    THETAS_DEG = [0, 45, 90, 135, 180]
+
+    @pytest.mark.parametrize("seed", [0, 1, 2])
+    @pytest.mark.parametrize("theta_deg", THETAS_DEG)
+    def test_equals_truth_except_f_theta(self, seed, theta_deg):
+        rng = np.random.default_rng(seed)
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)  # a tilted axis
+        theta = np.radians(theta_deg)
+        p = pose_at_theta(axis, theta, 0.2, rng.normal(size=3))
+        truth = induced_dipole_wrench(p, axis, **COPPER_RIG)
+        model = continuous_wrench(p, axis, **COPPER_RIG)
+        _, _, i_rho, i_theta, i_phi = spherical_frame(p, axis)
+        scale = np.abs(truth).max()
+        np.testing.assert_allclose(model[:3], truth[:3], atol=1e-9 * scale)  # torque: all components
+        for direction in (i_rho, i_phi):
+            assert model[3:] @ direction == pytest.approx(truth[3:] @ direction, abs=1e-9 * scale)
+        c = canonical_values(0.2, **COPPER_RIG)
+        f_theta = -(c.f_rho_90 - c.f_rho_0) / 6 * np.sin(2 * theta)  # physics.md section 3
+        if 0 < theta_deg < 180:
+            assert truth[3:] @ i_theta == pytest.approx(f_theta, abs=1e-9 * scale)
+            assert model[3:] @ i_theta == pytest.approx(0.0, abs=1e-12 * scale)
+        corrected = continuous_wrench(p, axis, **COPPER_RIG, f_theta_correction=True)
+        np.testing.assert_allclose(corrected, truth, atol=1e-9 * scale)
+
+    def test_f_theta_is_a_quarter_of_f_rho_0_at_45_degrees(self):
+        c = canonical_values(RHO, **CANONICAL)
+        w = np.array([0, 0, 1.0])
+        p = pose_at_theta(w, np.pi / 4, RHO, np.array([1.0, 0, 0]))
+        gap = induced_dipole_wrench(p, w, **CANONICAL)[3:] - continuous_wrench(p, w, **CANONICAL)[3:]
+        assert np.linalg.norm(gap) == pytest.approx(8.686e-6, rel=1e-3)
+        assert np.linalg.norm(gap) == pytest.approx(0.25 * c.f_rho_0, rel=1e-3)
+
+    def test_on_axis_special_case(self):
+        w = np.array([0.0, 0.6, 0.8])
+        c = canonical_values(0.3, **COPPER_RIG)
+        for sign in (1.0, -1.0):
+            wrench = continuous_wrench(sign * 0.3 * w, w, **COPPER_RIG)
+            assert np.all(np.isfinite(wrench))
+            np.testing.assert_allclose(wrench[3:], c.f_rho_0 * sign * w, rtol=1e-12)
+            np.testing.assert_allclose(wrench[:3], c.tau_rho_0 * w, rtol=1e-12)  # cos(theta) i_rho = w
+
+    def test_pluggable_canonical_model(self):
+        calls = []
+
+        def doubled(rho, m, f, r, sigma):
+            calls.append(rho)
+            return canonical_values(rho, m, f, r, sigma)._replace(
+                f_phi_90=2 * canonical_values(rho, m, f, r, sigma).f_phi_90)
+
+        p, w = np.array([0.2, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+        base = continuous_wrench(p, w, **COPPER_RIG)
+        custom = continuous_wrench(p, w, **COPPER_RIG, canonical=doubled)
+        assert calls
+        assert custom[4] == pytest.approx(2 * base[4])
+        np.testing.assert_allclose(np.delete(custom, 4), np.delete(base, 4))
+
+
+class TestCanonicalPositionModel:
+    def test_matches_continuous_at_canonical_poses(self):
+        w = np.array([0.0, 0.0, 1.0])
+        for p in ([0, 0, 0.2], [0, 0, -0.2], [0.2, 0, 0], [0.1, 0.1, 0]):
+            np.testing.assert_allclose(canonical_position_wrench(p, w, **COPPER_RIG),
+                                       continuous_wrench(p, w, **COPPER_RIG))
+
+    def test_rejects_non_canonical_pose(self):
+        with pytest.raises(ValueError, match="canonical"):
+            canonical_position_wrench([0.1, 0, 0.1], [0, 0, 1.0], **COPPER_RIG)
+        with pytest.raises(ValueError, match="canonical"):  # one bad pose in a batch is enough
+            canonical_position_wrench([[0, 0, 0.2], [0.1, 0, 0.1]], [0, 0, 1.0], **COPPER_RIG)
+
+
+MODELS = [induced_dipole_wrench, continuous_wrench]
+
+
+class TestSymmetries:
+    @pytest.mark.parametrize("model", MODELS)
+    def test_scales_with_m_squared(self, model):
+        p, w = np.array([0.1, -0.07, 0.15]), np.array([0.2, 0.9, -0.3])
+        args = dict(COPPER_RIG)
+        base = model(p, w, **args)
+        args["dipole_strength"] = 3.7 * COPPER_RIG["dipole_strength"]
+        np.testing.assert_allclose(model(p, w, **args), 3.7**2 * base, rtol=1e-12)
+
+    @pytest.mark.parametrize("model", MODELS)
+    def test_rotating_the_configuration_rotates_the_wrench(self, model):
+        rng = np.random.default_rng(7)
+        p, w = np.array([0.1, -0.07, 0.15]), np.array([0.2, 0.9, -0.3])
+        base = model(p, w, **COPPER_RIG)
+        for _ in range(5):
+            R = random_rotation(rng)
+            rotated = model(R @ p, R @ w, **COPPER_RIG)
+            np.testing.assert_allclose(rotated[:3], R @ base[:3], atol=1e-12 * np.abs(base).max())
+            np.testing.assert_allclose(rotated[3:], R @ base[3:], atol=1e-12 * np.abs(base).max())
+
+    def test_multi_source_depends_on_relative_phase_only(self):
+        p = np.array([[0.1, 0.1, 0.15], [-0.1, 0.1, 0.15]])
+        w = np.array([[0, 1.0, 0], [0.5, 0, 1.0]])
+        m, f = np.array([40.0, 30.0]), np.array([10.0, 10.0])
+        base = induced_dipole_wrench_multi(p, w, m, f, 0.02, 5.8e7, phases=[0.0, 0.4])
+        shifted = induced_dipole_wrench_multi(p, w, m, f, 0.02, 5.8e7, phases=[1.3, 1.7])
+        np.testing.assert_allclose(shifted, base, rtol=1e-12)
+        other = induced_dipole_wrench_multi(p, w, m, f, 0.02, 5.8e7, phases=[0.0, 2.0])
+        assert np.max(np.abs(other - base)) > 0.05 * np.abs(base).max()
+
+    @pytest.mark.parametrize("model", MODELS)
+    def test_batch_and_single_calls_agree(self, model):
+        rng = np.random.default_rng(11)
+        p = rng.normal(size=(4, 5, 3)) * 0.1 + [0, 0, 0.2]
+        w = rng.normal(size=(4, 5, 3))
+        m = rng.uniform(1, 40, size=(4, 5))
+        batch = model(p, w, m, 10.0, 0.02, 5.8e7)
+        assert batch.shape == (4, 5, 6)
+        for i in range(4):
+            for j in range(5):
+                np.testing.assert_allclose(batch[i, j], model(p[i, j], w[i, j], m[i, j], 10.0, 0.02, 5.8e7),
+                                           rtol=1e-12, atol=1e-20)
+
+    def test_directions(self):
+        """Repulsion along i_rho; drag along the rotation (i_phi) for a right-handed spin."""
+        w = np.array([0.0, 0.0, 1.0])
+        wrench = induced_dipole_wrench([0.2, 0.0, 0.0], w, **COPPER_RIG)
+        assert wrench[3] > 0  # pushed away from the source
+        assert wrench[4] > 0  # dragged along z x x = +y
+
+
+class TestBadInput:
+    P, W = np.array([0.15, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+
+    @pytest.mark.parametrize("model", MODELS + [canonical_position_wrench])
+    @pytest.mark.parametrize("name, change", [
+        ("radius", dict(radius=-0.02)),
+        ("conductivity", dict(conductivity=-1.0)),
+        ("axis", dict(axis=[0.0, 0.0, 0.0])),
+        ("p", dict(p=[0.0, 0.0, 0.0])),
+        ("p", dict(p=[np.nan, 0.0, 0.1])),
+        ("axis", dict(axis=[0.0, np.inf, 1.0])),
+        ("dipole_strength", dict(dipole_strength=-1.0)),
+        ("freq_hz", dict(freq_hz=np.nan)),
+        ("p", dict(p=[0.1, 0.2])),
+    ])
+    def test_value_error_names_the_argument(self, model, name, change):
+        args = dict(p=self.P, axis=self.W, **COPPER_RIG)
+        args.update(change)
+        with pytest.raises(ValueError, match=name):
+            model(**args)
