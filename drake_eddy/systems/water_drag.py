@@ -1,0 +1,58 @@
+"""WaterDrag: linear-plus-quadratic drag of the water on the floating raft."""
+
+import numpy as np
+from pydrake.common.cpp_param import List
+from pydrake.common.value import Value
+from pydrake.multibody.math import SpatialForce, SpatialVelocity
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
+from pydrake.multibody.tree import BodyIndex
+from pydrake.systems.framework import LeafSystem
+
+
+def drag_wrench(V_WB, linear, quadratic, angular_linear, angular_quadratic):
+    """Drag [tau; f] (6) in the world frame for the spatial velocity ``V_WB`` = [w; v] (6) of the raft.
+
+    Only the motion on the water counts: f = -(linear + quadratic |v_xy|) v_xy in the x-y plane [N],
+    tau_z = -(angular_linear + angular_quadratic |w_z|) w_z [N m]; the other components are zero.
+    """
+    w_z = V_WB[2]
+    v_xy = np.asarray(V_WB[3:5], dtype=float)
+    speed = np.linalg.norm(v_xy)
+    wrench = np.zeros(6)
+    wrench[2] = -(angular_linear + angular_quadratic * abs(w_z)) * w_z
+    wrench[3:5] = -(linear + quadratic * speed) * v_xy
+    return wrench
+
+
+class WaterDrag(LeafSystem):
+    """Water drag on body ``body_index`` (the raft), applied at the body origin Bo.
+
+    Input port ``body_spatial_velocities``: the MultibodyPlant's output (``List[SpatialVelocity]``,
+    V_WB of each body origin, world frame). Output port ``spatial_forces``:
+    ``List[ExternallyAppliedSpatialForce]`` with one entry, ``drag_wrench`` of the body's velocity
+    (for the plant's ``applied_spatial_force`` port, through a multiplexer with the other forces).
+    Coefficients [N s/m, N s^2/m^2, N m s, N m s^2] are non-negative.
+    """
+
+    def __init__(self, body_index, linear, quadratic, angular_linear, angular_quadratic):
+        super().__init__()
+        coefficients = dict(linear=linear, quadratic=quadratic, angular_linear=angular_linear,
+                            angular_quadratic=angular_quadratic)
+        for name, value in coefficients.items():
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"drag coefficient {name} must be finite and >= 0, got {value!r}")
+        self._coefficients = coefficients
+        self._body_index = BodyIndex(int(body_index))
+        self._velocities = self.DeclareAbstractInputPort(
+            "body_spatial_velocities", Value[List[SpatialVelocity]]())
+        self.DeclareAbstractOutputPort(
+            "spatial_forces", lambda: Value[List[ExternallyAppliedSpatialForce_[float]]](), self._calc)
+
+    def _calc(self, context, output):
+        V_WB = self._velocities.Eval(context)[int(self._body_index)].get_coeffs()
+        wrench = drag_wrench(V_WB, **self._coefficients)
+        force = ExternallyAppliedSpatialForce_[float]()
+        force.body_index = self._body_index
+        force.p_BoBq_B = np.zeros(3)
+        force.F_Bq_W = SpatialForce(tau=wrench[:3], f=wrench[3:])
+        output.set_value([force])
