@@ -31,7 +31,7 @@ test: setup
 	$(PY) -m pytest -q tests
 
 bench: setup
-	$(PY) -m pytest -q -s tests/benchmarks
+	$(PY) -m pytest -q -s -o python_files='bench_*.py' tests/benchmarks
 
 clean:
 	rm -rf $(VENV) out build *.egg-info

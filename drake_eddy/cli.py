@@ -10,10 +10,51 @@ def main(argv=None):
     physics = commands.add_parser(
         "physics", help="print the canonical-case wrench table and plot the models (physics.md section 5)")
     physics.add_argument("--out", default="out/physics", help="output folder (default: %(default)s)")
+    run = commands.add_parser("run", help="run a scenario and write its run folder")
+    run.add_argument("--scenario_file", default="diagrams/rig.yaml", help="scenario YAML (default: %(default)s)")
+    run.add_argument("--scenario_name", default="OpenLoopCopper", help="scenario in the file (default: %(default)s)")
+    run.add_argument("--scenario_text", default=None, help="YAML mapping applied on top of the scenario")
+    run.add_argument("--out", default=None, help="run folder (default: out/<scenario_name>)")
+    run.add_argument("--meshcat", action="store_true",
+                     help="keep Meshcat (localhost) serving after the run, for a live look; the replay is "
+                          "written either way")
+    run.add_argument("--no_replay", action="store_true", help="do not record replay.html (no Meshcat at all)")
+    run.add_argument("--quiet", action="store_true", help="no progress line")
     args = parser.parse_args(argv)
     if args.command == "physics":
         from drake_eddy import physics_report
         physics_report.run(args.out)
+    elif args.command == "run":
+        return run_command(args)
+    return 0
+
+
+def run_command(args):
+    import json
+
+    from drake_eddy.experiment import run_experiment
+    from drake_eddy.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario_file, args.scenario_name, args.scenario_text)
+    except ScenarioError as e:
+        print(f"drake-eddy run: {e}", file=sys.stderr)
+        return 2
+    out = args.out or f"out/{args.scenario_name}"
+    meshcat = None
+    if not args.no_replay:
+        from pydrake.geometry import Meshcat
+        meshcat = Meshcat()
+        if args.meshcat:
+            print(f"Meshcat: {meshcat.web_url()}")
+    summary = run_experiment(scenario, out, meshcat=meshcat, progress=not args.quiet)
+    print(json.dumps(summary, indent=2))
+    print(f"wrote {out}/")
+    if args.meshcat and meshcat is not None:
+        try:
+            input("Meshcat is serving the scene; press Enter to exit.")
+        except EOFError:
+            pass
     return 0
 
 

@@ -1,0 +1,191 @@
+"""Runs a scenario end to end and writes its run folder.
+
+``run_experiment(scenario, out_dir)`` builds the station and what drives its coils, simulates
+``scenario.duration`` seconds with a progress line on stderr, and writes into ``out_dir``:
+``scenario.yaml`` (the effective scenario), ``summary.json``, ``path.png`` (top view of the raft's
+path over the tank and coils), ``timeseries.png`` (position, wrench and coil strengths over time),
+``log.npz`` (the logged signals) and, when a Meshcat is given, ``replay.html`` (a standalone Meshcat
+recording).
+"""
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+from drake_eddy.scenario import ScenarioError, dump_scenario
+from drake_eddy.stations import contract
+from drake_eddy.stations.sim_station import MakeSimStation, set_initial_velocity
+from drake_eddy.systems.coil_array import COMMAND_SIZE
+
+TANK_SIZE = (0.62, 0.38)  # m, for the path plot
+
+
+def open_loop_commands(scenario):
+    """The (5N,) command vector of ``scenario.open_loop``; coils without a row are off."""
+    n = len(scenario.rig.coils)
+    commands = np.zeros((n, COMMAND_SIZE))
+    for i, row in enumerate(scenario.open_loop.commands):
+        commands[i] = row
+    return commands.reshape(-1)
+
+
+def log_period(scenario):
+    return min(0.1, scenario.duration / 200.0)
+
+
+def build_experiment(scenario, meshcat=None):
+    """(diagram, loggers): the station driven by the scenario's open-loop commands, with VectorLogSinks
+    named ``marker_pose`` (truth), ``dipoles``, ``wrench`` (truth) and, with the ideal sensor,
+    ``measurement``."""
+    if scenario.open_loop is None:
+        raise ScenarioError("the scenario has no driver: give it open_loop commands")
+    builder = DiagramBuilder()
+    station = builder.AddSystem(MakeSimStation(scenario, meshcat))
+    source = builder.AddNamedSystem("open_loop", ConstantVectorSource(open_loop_commands(scenario)))
+    builder.Connect(source.get_output_port(), station.GetInputPort(contract.DIPOLE_COMMANDS))
+    period = log_period(scenario)
+    ports = {"marker_pose": "truth.marker_pose", "dipoles": contract.DIPOLES, "wrench": "truth.wrench"}
+    if scenario.sensor.kind == "ideal":
+        ports["measurement"] = contract.MARKER_MEASUREMENT
+    loggers = {}
+    for name, port in ports.items():
+        loggers[name] = LogVectorOutput(station.GetOutputPort(port), builder, publish_period=period)
+        loggers[name].set_name(f"log_{name}")
+    diagram = builder.Build()
+    diagram.set_name("experiment")
+    return diagram, loggers
+
+
+class Progress:
+    """A simulator monitor printing sim time, realtime factor and ETA on stderr, about every 2%."""
+
+    def __init__(self, duration, stream=None, enabled=True):
+        self.duration = duration
+        self.stream = stream or sys.stderr
+        self.enabled = enabled
+        self.start = time.perf_counter()
+        self.next_fraction = 0.0
+
+    def __call__(self, context):
+        fraction = context.get_time() / self.duration
+        if self.enabled and fraction >= self.next_fraction:
+            self.next_fraction = fraction + 0.02
+            wall = time.perf_counter() - self.start
+            rate = context.get_time() / wall if wall > 0 else float("nan")
+            eta = (self.duration - context.get_time()) / rate if rate > 0 else float("nan")
+            bar = "#" * int(30 * fraction)
+            end = "\r" if self.stream.isatty() else "\n"
+            self.stream.write(f"[{bar:<30s}] {context.get_time():8.1f}/{self.duration:g} s sim, "
+                              f"{rate:6.1f}x realtime, ETA {eta:6.1f} s{end}")
+            self.stream.flush()
+        return None
+
+
+def yaw_of_quaternions(q):
+    """Yaw [rad] (rotation about world z) of unit quaternions q = [w, x, y, z] (..., 4)."""
+    w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def run_experiment(scenario, out_dir, meshcat=None, progress=True):
+    """Simulates ``scenario`` and writes its run folder ``out_dir``; returns the summary dict."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scenario.yaml").write_text(dump_scenario(scenario))
+    diagram, loggers = build_experiment(scenario, meshcat)
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(scenario.simulator, simulator)
+    station = diagram.GetSubsystemByName("station")
+    set_initial_velocity(station, simulator.get_mutable_context(), scenario)
+    monitor = Progress(scenario.duration, enabled=progress)
+    simulator.set_monitor(monitor)
+    if meshcat is not None:
+        meshcat.StartRecording(set_visualizations_while_recording=False)
+    simulator.Initialize()
+    wall_start = time.perf_counter()
+    simulator.AdvanceTo(scenario.duration)
+    wall = time.perf_counter() - wall_start
+    if progress:
+        sys.stderr.write("\n")
+    context = simulator.get_context()
+    logs = {name: logger.FindLog(context) for name, logger in loggers.items()}
+    data = {f"{name}_t": log.sample_times() for name, log in logs.items()}
+    data.update({name: log.data().T for name, log in logs.items()})
+    np.savez_compressed(out / "log.npz", **data)
+    summary = summarize(scenario, data, wall)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    plot_run(scenario, data, out)
+    if meshcat is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        (out / "replay.html").write_text(meshcat.StaticHtml())
+    return summary
+
+
+def summarize(scenario, data, wall_time_s):
+    pose = data["marker_pose"]
+    xy = pose[:, 2:4]
+    t = data["marker_pose_t"]
+    speeds = np.linalg.norm(np.diff(xy, axis=0), axis=1) / np.diff(t) if len(t) > 1 else np.zeros(1)
+    wrench = data["wrench"]
+    return {
+        "scenario": {"object": scenario.object.shape, "variant": scenario.raft.variant,
+                     "sensor": scenario.sensor.kind},
+        "sim_time_s": float(scenario.duration),
+        "wall_time_s": wall_time_s,
+        "realtime_factor": float(scenario.duration / wall_time_s) if wall_time_s > 0 else None,
+        "raft": {"initial_xy_m": xy[0].tolist(), "final_xy_m": xy[-1].tolist(),
+                 "displacement_m": float(np.linalg.norm(xy[-1] - xy[0])),
+                 "final_yaw_rad": float(yaw_of_quaternions(pose[-1, 5:9])),
+                 "max_speed_m_s": float(np.max(speeds))},
+        "wrench": {"max_force_N": float(np.max(np.linalg.norm(wrench[:, 3:], axis=1))),
+                   "max_torque_N_m": float(np.max(np.linalg.norm(wrench[:, :3], axis=1)))},
+    }
+
+
+def plot_run(scenario, data, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pose, t = data["marker_pose"], data["marker_pose_t"]
+    coils = np.array([c.position for c in scenario.rig.coils])
+    fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
+    w, h = TANK_SIZE
+    ax.add_patch(plt.Rectangle((-w / 2, -h / 2), w, h, fill=False, color="tab:blue", lw=1, label="tank"))
+    ax.scatter(coils[:, 0], coils[:, 1], marker="s", s=80, color="0.5", label="Omnimagnets")
+    for i, (x, y) in enumerate(coils[:, :2]):
+        ax.annotate(str(i), (x, y), textcoords="offset points", xytext=(6, 6))
+    ax.plot(pose[:, 2], pose[:, 3], color="tab:red", label="raft (marker) path")
+    ax.plot(pose[:1, 2], pose[:1, 3], "o", color="tab:red")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"{scenario.object.shape}, {scenario.raft.variant} raft, {scenario.duration:g} s")
+    fig.savefig(out / "path.png", dpi=120)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True, constrained_layout=True)
+    axes[0].plot(t, (pose[:, 2:4] - pose[0, 2:4]) * 1e3)
+    axes[0].set_ylabel("displacement [mm]")
+    axes[0].legend(["x", "y"])
+    wrench = data["wrench"]
+    axes[1].plot(data["wrench_t"], wrench[:, 3:5] * 1e6)
+    axes[1].set_ylabel("eddy force [uN]")
+    axes[1].legend(["f_x", "f_y"])
+    dipoles = data["dipoles"].reshape(len(data["dipoles_t"]), -1, COMMAND_SIZE)
+    axes[2].plot(data["dipoles_t"], dipoles[:, :, 0])
+    axes[2].set_ylabel("M [A m^2]")
+    axes[2].legend([f"coil {i}" for i in range(dipoles.shape[1])], fontsize=8)
+    axes[2].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.savefig(out / "timeseries.png", dpi=120)
+    plt.close(fig)

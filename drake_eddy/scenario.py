@@ -1,0 +1,298 @@
+"""Typed scenario configuration, loaded from YAML with pydrake's ``yaml_load_typed``.
+
+A scenario file (``diagrams/*.yaml``) is a mapping from scenario names to ``Scenario`` entries, like
+Drake's hardware_sim; an entry may start from another with a YAML merge key (``<<: *anchor``).
+``load_scenario`` checks every key against the schema first, so an unknown key or a value of the wrong
+type is a ``ScenarioError`` naming the key's dotted path, the scenario and the file. Units are SI;
+angles in degrees where the field name says ``deg``.
+"""
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import List, Optional
+
+import yaml
+from pydrake.common.schema import Rotation, Transform
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.math import RollPitchYaw
+from pydrake.systems.analysis import SimulatorConfig
+from pydrake.systems.sensors import CameraConfig
+
+from drake_eddy.physics.bodies import PAPER_OBJECTS
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be loaded or does not make sense; the message names key and file."""
+
+
+@dataclass
+class CoilConfig:
+    """One Omnimagnet: dipole centre ``position`` p_WC [m] (world; the raft floats in the plane z = 0),
+    coil-frame orientation ``rpy_deg`` [deg], scalar ``gain`` a of A = a I3 [A m^2/A] and per-coil
+    ``current_limit`` [A]."""
+    position: List[float] = field(default_factory=lambda: [0.0, 0.0, -0.15])
+    rpy_deg: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    gain: float = 4.94
+    current_limit: float = 15.0
+
+
+def _default_coils():
+    return [CoilConfig(position=[sx * 0.10, sy * 0.10, -0.15])
+            for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+
+
+@dataclass
+class RigConfig:
+    """The four Omnimagnets and their limits. ``freq_hz`` is the rotation frequency the controller uses;
+    ``coil_period`` [s] is how often the coil stage latches a new command (the rig's current loop runs
+    at 1 kHz, but the wrench model is time-averaged, so the simulator latches at the control rate)."""
+    coils: List[CoilConfig] = field(default_factory=_default_coils)
+    m_max: float = 40.0
+    freq_hz: float = 10.0
+    max_freq_hz: float = 30.0
+    coil_period: float = 0.05
+    current_lag_time_constant: float = 0.0
+
+
+@dataclass
+class ObjectConfig:
+    """The manipulated object: ``shape`` is a key of ``bodies.PAPER_OBJECTS`` (copper_sphere,
+    aluminium_sphere, aluminium_cylinder, copper_cuboid). ``radius`` [m] and ``conductivity`` [S/m]
+    are the truth wrench model's sphere parameters; by default the object's own radius (for a
+    nonsphere: the radius of the sphere of equal volume) and its material's conductivity. ``model`` is
+    the simulator's wrench model: "truth" or "continuous"."""
+    shape: str = "copper_sphere"
+    radius: Optional[float] = None
+    conductivity: Optional[float] = None
+    model: str = "truth"
+
+
+@dataclass
+class RaftConfig:
+    """The floating raft. ``variant``: "planar" (x, y, yaw on the water surface) or "free" (6-DOF body,
+    zero gravity, no drag: the microgravity study). Initial pose and velocity in the world:
+    ``initial_xy`` [m], ``initial_yaw_deg`` [deg], ``initial_velocity`` [vx, vy (m/s), yaw rate (rad/s)]."""
+    variant: str = "planar"
+    initial_xy: List[float] = field(default_factory=lambda: [0.0, 0.0])
+    initial_yaw_deg: float = 0.0
+    initial_velocity: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclass
+class DragConfig:
+    """Water drag on the raft (planar variant): force -(linear + quadratic |v|) v [N] on the in-plane
+    velocity v, torque -(angular_linear + angular_quadratic |w_z|) w_z [N m] on the yaw rate.
+    Units: N s/m, N s^2/m^2, N m s, N m s^2. The defaults are assumed values ("little drag"), not
+    measured ones: the raft (about 0.5 kg, 4e-4 kg m^2) coasts with time constants of about 25 s
+    in translation and 20 s in yaw."""
+    linear: float = 0.02
+    quadratic: float = 0.5
+    angular_linear: float = 2e-5
+    angular_quadratic: float = 0.0
+
+
+def _default_camera():
+    # 0.56 m above the water, looking straight down (camera z along world -z), 30 fps.
+    return CameraConfig(
+        width=640, height=480, fps=30.0, name="overhead_camera", renderer_name="overhead_vtk",
+        renderer_class="RenderEngineVtk",
+        X_PB=Transform(translation=[0.0, 0.0, 0.56], rotation=Rotation(RollPitchYaw([math.pi, 0.0, 0.0]))))
+
+
+@dataclass
+class SensorConfig:
+    """How the station sees the raft. ``kind``: "ideal" (the true marker pose plus seeded Gaussian
+    noise, ``position_noise_m`` [m] per axis and ``rotation_noise_rad`` [rad] per axis of a rotation
+    vector, frames lost with ``dropout_probability``, at ``rate_hz``) or "rendered" (an RgbdSensor
+    rendering ``camera``, a Drake CameraConfig, with RenderEngineVtk at ``camera.fps``)."""
+    kind: str = "ideal"
+    rate_hz: float = 30.0
+    position_noise_m: float = 2e-4
+    rotation_noise_rad: float = 2e-3
+    dropout_probability: float = 0.0
+    camera: CameraConfig = field(default_factory=_default_camera)
+
+
+@dataclass
+class OpenLoopConfig:
+    """Fixed coil commands, one row [M, w_x, w_y, w_z, f_hz] per coil (missing rows: coil off)."""
+    commands: List[List[float]] = field(default_factory=list)
+
+
+@dataclass
+class Scenario:
+    """One runnable experiment: the rig, the object on its raft, the water, the sensor, what drives the
+    coils (``open_loop``), the plant's ``time_step`` [s] and the ``simulator`` settings, the simulated
+    ``duration`` [s] and the ``seed`` of every random draw."""
+    rig: RigConfig = field(default_factory=RigConfig)
+    object: ObjectConfig = field(default_factory=ObjectConfig)
+    raft: RaftConfig = field(default_factory=RaftConfig)
+    drag: DragConfig = field(default_factory=DragConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    open_loop: Optional[OpenLoopConfig] = None
+    time_step: float = 0.02
+    simulator: SimulatorConfig = field(default_factory=SimulatorConfig)
+    duration: float = 60.0
+    seed: int = 0
+
+
+class _TagTolerantLoader(yaml.SafeLoader):
+    """PyYAML's safe loader that reads Drake's variant tags (``!Rpy``, ``!FovDegrees``, ...) as the
+    plain mapping, sequence or scalar they tag; used only for the key check before yaml_load_typed."""
+
+
+def _untagged(loader, suffix, node):
+    if isinstance(node, yaml.MappingNode):
+        return loader.construct_mapping(node, deep=True)
+    if isinstance(node, yaml.SequenceNode):
+        return loader.construct_sequence(node, deep=True)
+    return loader.construct_scalar(node)
+
+
+_TagTolerantLoader.add_multi_constructor("!", _untagged)
+
+
+def read_yaml(text):
+    """Parses YAML text as plain data, Drake's tags read as the values they tag."""
+    return yaml.load(text, Loader=_TagTolerantLoader)
+
+
+def _schema_fields(schema):
+    """{name: type} of a dataclass or a pydrake serializable class, or None for a leaf type."""
+    if dataclasses.is_dataclass(schema):
+        hints = typing.get_type_hints(schema)
+        return {f.name: hints[f.name] for f in dataclasses.fields(schema)}
+    fields = getattr(schema, "__fields__", None)
+    if isinstance(fields, tuple):
+        return {f.name: f.type for f in fields}
+    return None
+
+
+def _check(value, schema, path, errors):
+    """Appends to ``errors`` every unknown key and leaf type mismatch of ``value`` against ``schema``."""
+    origin = typing.get_origin(schema)
+    args = typing.get_args(schema)
+    if origin is typing.Union:
+        options = [a for a in args if a is not type(None)]
+        if value is None and type(None) in args:
+            return
+        if len(options) == 1:
+            _check(value, options[0], path, errors)
+        return  # variants (tagged unions) are left to yaml_load_typed
+    if origin in (list, List):
+        if not isinstance(value, list):
+            errors.append(f"{path}: expected a list, got {value!r}")
+            return
+        for i, item in enumerate(value):
+            _check(item, args[0] if args else typing.Any, f"{path}[{i}]", errors)
+        return
+    fields = _schema_fields(schema)
+    if fields is not None:
+        if not isinstance(value, dict):
+            errors.append(f"{path or 'scenario'}: expected a mapping of {sorted(fields)}, got {value!r}")
+            return
+        for key, item in value.items():
+            if key == "<<":
+                continue
+            if key not in fields:
+                errors.append(f"{path + '.' if path else ''}{key}: unknown key (known: {', '.join(fields)})")
+            else:
+                _check(item, fields[key], f"{path + '.' if path else ''}{key}", errors)
+        return
+    if schema is float and not (isinstance(value, (int, float)) and not isinstance(value, bool)):
+        errors.append(f"{path}: expected a number, got {value!r}")
+    elif schema is int and not (isinstance(value, int) and not isinstance(value, bool)):
+        errors.append(f"{path}: expected an integer, got {value!r}")
+    elif schema is str and not isinstance(value, str):
+        errors.append(f"{path}: expected a string, got {value!r}")
+    elif schema is bool and not isinstance(value, bool):
+        errors.append(f"{path}: expected true or false, got {value!r}")
+
+
+def _validate(scenario, where):
+    """Semantic checks the schema cannot express."""
+    problems = []
+    if scenario.object.shape not in PAPER_OBJECTS:
+        problems.append(f"object.shape: {scenario.object.shape!r} is not one of {sorted(PAPER_OBJECTS)}")
+    if scenario.object.model not in ("truth", "continuous"):
+        problems.append(f"object.model: {scenario.object.model!r} is not 'truth' or 'continuous'")
+    if scenario.raft.variant not in ("planar", "free"):
+        problems.append(f"raft.variant: {scenario.raft.variant!r} is not 'planar' or 'free'")
+    if scenario.sensor.kind not in ("ideal", "rendered"):
+        problems.append(f"sensor.kind: {scenario.sensor.kind!r} is not 'ideal' or 'rendered'")
+    for name in ("time_step", "duration", "rig.m_max", "rig.freq_hz", "rig.coil_period", "sensor.rate_hz"):
+        value = scenario
+        for part in name.split("."):
+            value = getattr(value, part)
+        if not (math.isfinite(value) and value > 0):
+            problems.append(f"{name}: must be finite and > 0, got {value!r}")
+    for key in ("radius", "conductivity"):
+        value = getattr(scenario.object, key)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            problems.append(f"object.{key}: must be finite and > 0, got {value!r}")
+    if not 0 <= scenario.sensor.dropout_probability < 1:
+        problems.append(f"sensor.dropout_probability: must be in [0, 1), got {scenario.sensor.dropout_probability!r}")
+    for i, coil in enumerate(scenario.rig.coils):
+        if len(coil.position) != 3 or len(coil.rpy_deg) != 3:
+            problems.append(f"rig.coils[{i}]: position and rpy_deg need 3 numbers each")
+    if scenario.open_loop is not None:
+        if len(scenario.open_loop.commands) > len(scenario.rig.coils):
+            problems.append("open_loop.commands: more rows than coils")
+        for i, row in enumerate(scenario.open_loop.commands):
+            if len(row) != 5:
+                problems.append(f"open_loop.commands[{i}]: needs 5 numbers [M, w_x, w_y, w_z, f_hz], got {row!r}")
+    if problems:
+        raise ScenarioError(f"{where}:\n  " + "\n  ".join(problems))
+    return scenario
+
+
+def load_scenario(filename=None, scenario_name=None, scenario_text=None):
+    """Loads ``scenario_name`` from ``filename`` (a mapping of named scenarios), then applies the YAML
+    mapping ``scenario_text`` on top (Drake hardware_sim's --scenario_text). Either may be omitted;
+    with neither, the defaults. Raises ScenarioError naming the key, the scenario and the file."""
+    scenario = Scenario()
+    where = "defaults"
+    if filename is not None:
+        where = f"{filename}, scenario {scenario_name!r}"
+        try:
+            raw = read_yaml(Path(filename).read_text())
+        except (OSError, yaml.YAMLError) as e:
+            raise ScenarioError(f"{filename}: cannot read the scenario file: {e}") from e
+        if not isinstance(raw, dict) or scenario_name not in raw:
+            names = sorted(raw) if isinstance(raw, dict) else []
+            raise ScenarioError(f"{filename}: no scenario named {scenario_name!r} (there are: {', '.join(names)})")
+        scenario = _load_checked(raw[scenario_name], where, dict(filename=str(filename), child_name=scenario_name),
+                                 scenario)
+    if scenario_text:
+        where_text = f"{where} + --scenario_text"
+        try:
+            raw = read_yaml(scenario_text)
+        except yaml.YAMLError as e:
+            raise ScenarioError(f"{where_text}: not valid YAML: {e}") from e
+        scenario = _load_checked(raw, where_text, dict(data=scenario_text), scenario)
+        where = where_text
+    return _validate(scenario, where)
+
+
+def _load_checked(raw, where, source, defaults):
+    errors = []
+    _check(raw if raw is not None else {}, Scenario, "", errors)
+    if errors:
+        raise ScenarioError(f"{where}:\n  " + "\n  ".join(errors))
+    try:
+        return yaml_load_typed(schema=Scenario, defaults=defaults, **source)
+    except (RuntimeError, ValueError, TypeError) as e:
+        raise ScenarioError(f"{where}: {e}") from e
+
+
+def scenario_names(filename):
+    """The scenario names in a scenario file, in file order (YAML anchors' helper entries included)."""
+    return list(read_yaml(Path(filename).read_text()))
+
+
+def dump_scenario(scenario):
+    """The effective scenario as YAML text (every field, defaults included)."""
+    return yaml_dump_typed(scenario)

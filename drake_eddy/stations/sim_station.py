@@ -1,0 +1,144 @@
+"""The simulated rig as one Diagram: plant, coils, eddy-current wrench, water drag and the camera."""
+
+import numpy as np
+from pydrake.geometry import MakeRenderEngineVtk, MeshcatVisualizer, MeshcatVisualizerParams, RenderEngineVtkParams
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.sensors import RgbdSensor, RgbdSensorDiscrete
+
+from drake_eddy.physics.bodies import PAPER_OBJECTS
+from drake_eddy.physics.coils import Omnimagnet
+from drake_eddy.stations import contract
+from drake_eddy.stations.raft_plant import AddRaftPlant, coil_pose, object_sphere_radius
+from drake_eddy.systems.coil_array import CoilArray
+from drake_eddy.systems.eddy_current_wrench import EddyCurrentWrench
+from drake_eddy.systems.marker_sensor import MarkerSensor
+from drake_eddy.systems.meshcat_overlays import CoilOverlay
+from drake_eddy.systems.water_drag import WaterDrag
+
+
+def make_omnimagnets(rig):
+    """The Omnimagnets (drake_eddy.physics.coils) of a RigConfig, in port order."""
+    return [Omnimagnet(p_WC=c.position, gain=c.gain, current_limit=c.current_limit,
+                       R_WC=coil_pose(c).rotation().matrix()) for c in rig.coils]
+
+
+def object_parameters(scenario):
+    """(radius [m], conductivity [S/m]) of the simulator's wrench model for ``scenario``'s object."""
+    radius = scenario.object.radius or object_sphere_radius(scenario.object.shape)
+    conductivity = scenario.object.conductivity or PAPER_OBJECTS[scenario.object.shape].material.conductivity
+    return radius, conductivity
+
+
+def add_rendered_camera(builder, station_plant, camera_config):
+    """Adds RenderEngineVtk and a discrete RgbdSensor (period 1/fps) from a Drake CameraConfig looking
+    at the scene; returns the RgbdSensorDiscrete."""
+    scene_graph = station_plant.scene_graph
+    if not scene_graph.HasRenderer(camera_config.renderer_name):
+        scene_graph.AddRenderer(camera_config.renderer_name, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    color, depth = camera_config.MakeCameras()
+    sensor = RgbdSensor(scene_graph.world_frame_id(), camera_config.X_PB.GetDeterministicValue(), color, depth)
+    discrete = builder.AddNamedSystem("camera", RgbdSensorDiscrete(sensor, 1.0 / camera_config.fps, False))
+    builder.Connect(scene_graph.get_query_output_port(), discrete.query_object_input_port())
+    return discrete
+
+
+def MakeSimStation(scenario, meshcat=None):
+    """The simulated station for ``scenario`` (drake_eddy.scenario.Scenario): a Diagram named "station"
+    exporting the contract ports of drake_eddy.stations.contract plus sim-only ``truth.*`` outputs.
+
+    Inside: the raft plant (drake_eddy.stations.raft_plant), CoilArray (the rig's limits),
+    EddyCurrentWrench on the object (``scenario.object.model``, truth by default), WaterDrag on the raft
+    (planar variant) and the sensor: the ideal MarkerSensor or a rendered RgbdSensor. With ``meshcat``,
+    the scene (illustration geometry) is drawn, with an arrow per coil and the object's path.
+    """
+    builder = DiagramBuilder()
+    station_plant = AddRaftPlant(builder, scenario)
+    plant = station_plant.plant
+    rig = scenario.rig
+    omnimagnets = make_omnimagnets(rig)
+    coil_positions = np.array([c.position for c in rig.coils], dtype=float)
+
+    coils = builder.AddNamedSystem("coils", CoilArray(
+        omnimagnets, m_max=rig.m_max, period=rig.coil_period, max_freq_hz=rig.max_freq_hz,
+        current_lag_time_constant=rig.current_lag_time_constant))
+    radius, conductivity = object_parameters(scenario)
+    wrench = builder.AddNamedSystem("eddy_current_wrench", EddyCurrentWrench(
+        station_plant.object.index(), coil_positions, radius, conductivity, model=scenario.object.model))
+    builder.Connect(coils.get_output_port(), wrench.GetInputPort("dipoles"))
+    builder.Connect(plant.get_body_poses_output_port(), wrench.GetInputPort("body_poses"))
+
+    force_sources = [wrench.GetOutputPort("spatial_forces")]
+    if scenario.raft.variant == "planar":
+        d = scenario.drag
+        drag = builder.AddNamedSystem("water_drag", WaterDrag(
+            station_plant.raft.index(), d.linear, d.quadratic, d.angular_linear, d.angular_quadratic))
+        builder.Connect(plant.get_body_spatial_velocities_output_port(), drag.get_input_port())
+        force_sources.append(drag.get_output_port())
+    forces = builder.AddNamedSystem("forces", ExternallyAppliedSpatialForceMultiplexer(len(force_sources)))
+    for i, source in enumerate(force_sources):
+        builder.Connect(source, forces.get_input_port(i))
+    builder.Connect(forces.get_output_port(), plant.get_applied_spatial_force_input_port())
+
+    builder.ExportInput(coils.get_input_port(), contract.DIPOLE_COMMANDS)
+    builder.ExportOutput(coils.get_output_port(), contract.DIPOLES)
+
+    sensor = scenario.sensor
+    raft_index = station_plant.raft.index()
+    if sensor.kind == "ideal":
+        marker = builder.AddNamedSystem("marker_sensor", MarkerSensor(
+            raft_index, station_plant.X_RM, sensor.rate_hz, sensor.position_noise_m, sensor.rotation_noise_rad,
+            sensor.dropout_probability, scenario.seed))
+        builder.Connect(plant.get_body_poses_output_port(), marker.get_input_port())
+        builder.ExportOutput(marker.get_output_port(), contract.MARKER_MEASUREMENT)
+    else:
+        camera = add_rendered_camera(builder, station_plant, sensor.camera)
+        builder.ExportOutput(camera.color_image_output_port(), contract.CAMERA_IMAGE)
+
+    truth_marker = builder.AddNamedSystem("truth_marker", MarkerSensor(raft_index, station_plant.X_RM, sensor.rate_hz))
+    builder.Connect(plant.get_body_poses_output_port(), truth_marker.get_input_port())
+    builder.ExportOutput(truth_marker.get_output_port(), "truth.marker_pose")
+    builder.ExportOutput(plant.get_state_output_port(), "truth.state")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "truth.body_poses")
+    builder.ExportOutput(wrench.GetOutputPort("wrench"), "truth.wrench")
+
+    if meshcat is not None:
+        period = meshcat_period(scenario)
+        MeshcatVisualizer.AddToBuilder(builder, station_plant.scene_graph, meshcat,
+                                       MeshcatVisualizerParams(publish_period=period))
+        add_coil_overlay(builder, meshcat, coils, plant, station_plant, coil_positions, rig.m_max, period)
+
+    station = builder.Build()
+    station.set_name("station")
+    return station
+
+
+def meshcat_period(scenario):
+    """Meshcat's publish period [s]: 0.1 s, or longer so a long run records at most ~1500 frames."""
+    return max(0.1, scenario.duration / 1500.0)
+
+
+def add_coil_overlay(builder, meshcat, coils, plant, station_plant, coil_positions, m_max, period):
+    """Per-coil axis arrows and the object's path in Meshcat."""
+    overlay = builder.AddNamedSystem("coil_overlay", CoilOverlay(
+        meshcat, coil_positions, m_max, station_plant.object.index(), publish_period=period))
+    builder.Connect(coils.get_output_port(), overlay.GetInputPort("dipoles"))
+    builder.Connect(plant.get_body_poses_output_port(), overlay.GetInputPort("body_poses"))
+
+
+def get_plant(station):
+    """The MultibodyPlant inside a sim station."""
+    return station.GetSubsystemByName("plant")
+
+
+def set_initial_velocity(station, root_context, scenario):
+    """Sets the raft's initial velocity [vx, vy (m/s), yaw rate (rad/s)] from ``scenario.raft``."""
+    plant = get_plant(station)
+    plant_context = plant.GetMyMutableContextFromRoot(root_context)
+    vx, vy, wz = scenario.raft.initial_velocity
+    if scenario.raft.variant == "planar":
+        plant.SetVelocities(plant_context, [vx, vy, wz])
+    else:
+        plant.SetFreeBodySpatialVelocity(plant_context, plant.GetBodyByName("raft"),
+                                         SpatialVelocity(w=[0, 0, wz], v=[vx, vy, 0]))

@@ -1,0 +1,152 @@
+"""The simulated station: open-loop physics, drag, stillness, time-step independence, the camera."""
+
+import cv2
+import numpy as np
+import pytest
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RotationMatrix
+from pydrake.systems.analysis import Simulator
+
+from drake_eddy.models_gen import MARKER_DICTIONARY, MARKER_ID
+from drake_eddy.physics.bodies import PAPER_OBJECTS, RAFT, combine
+from drake_eddy.scenario import load_scenario
+from drake_eddy.stations import contract
+from drake_eddy.stations.sim_station import MakeSimStation, get_plant, set_initial_velocity
+from drake_eddy.systems.water_drag import drag_wrench
+
+RIG = "diagrams/rig.yaml"
+NO_DRAG = "drag: {linear: 0.0, quadratic: 0.0, angular_linear: 0.0, angular_quadratic: 0.0}\n"
+COMMAND = np.zeros(20)
+COMMAND[:5] = [40.0, 0.0, 1.0, 0.0, 10.0]  # coil 0 spins about world y
+
+
+def composite(shape):
+    """Mass, COM and inertia about the COM (raft frame R) of raft plus object, from bodies.py alone."""
+    spec = PAPER_OBJECTS[shape]
+    half_height = spec.bounding_box()[2] / 2
+    p_RBo = np.array([0.0, 0.0, -RAFT.dimensions["length"] / 2 - half_height])
+    properties, p_RCcm = combine([(RAFT.properties(), np.zeros(3)), (spec.properties(), p_RBo)])
+    return properties.mass, p_RCcm, properties.inertia, p_RBo
+
+
+def simulate(scenario, command, times):
+    station = MakeSimStation(scenario)
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    station.GetInputPort(contract.DIPOLE_COMMANDS).FixValue(context, command)
+    set_initial_velocity(station, context, scenario)
+    out = []
+    for t in times:
+        simulator.AdvanceTo(t)
+        out.append(dict(state=station.GetOutputPort("truth.state").Eval(context).copy(),
+                        wrench=station.GetOutputPort("truth.wrench").Eval(context).copy()))
+    return station, out
+
+
+@pytest.mark.parametrize("shape", ["copper_sphere", "copper_cuboid"])
+def test_planar_open_loop_moves_as_the_truth_wrench_predicts(shape):
+    scenario = load_scenario(RIG, "OpenLoopCopper", NO_DRAG + f"object: {{shape: {shape}}}")
+    _, (a, b) = simulate(scenario, COMMAND, [1.0, 3.0])
+    mass, _, inertia, _ = composite(shape)
+    wrench = 0.5 * (a["wrench"] + b["wrench"])  # the wrench barely changes over the micrometres moved
+    dv = b["state"][3:] - a["state"][3:]  # planar joint: [vx, vy, yaw rate]
+    np.testing.assert_allclose(dv[:2], wrench[3:5] / mass * 2.0, rtol=1e-3)
+    assert dv[2] == pytest.approx(wrench[2] / inertia[2, 2] * 2.0, rel=1e-3)
+    assert np.linalg.norm(wrench[3:5]) > 1e-5  # the test is not vacuous
+
+
+def test_free_open_loop_moves_as_the_truth_wrench_predicts():
+    scenario = load_scenario(RIG, "OpenLoopCopperFree")
+    station, (a, b) = simulate(scenario, COMMAND, [0.5, 1.5])
+    mass, p_RCcm, inertia, p_RBo = composite("copper_sphere")
+
+    def com_velocity(state):  # free body: q = [quaternion, p_WR], v = [w_WR, v_WRo]
+        R_WR = RotationMatrix(Quaternion(state[:4] / np.linalg.norm(state[:4]))).matrix()
+        w, v = state[7:10], state[10:13]
+        return v + np.cross(w, R_WR @ p_RCcm)
+
+    wrench = 0.5 * (a["wrench"] + b["wrench"])
+    dv = com_velocity(b["state"]) - com_velocity(a["state"])
+    np.testing.assert_allclose(dv, wrench[3:] / mass, rtol=2e-3, atol=2e-3 * np.abs(dv).max())
+    torque_about_com = wrench[:3] + np.cross(p_RBo - p_RCcm, wrench[3:])
+    dw = b["state"][7:10] - a["state"][7:10]
+    expected = np.linalg.solve(inertia, torque_about_com)  # rotated by < 0.01 rad: frames still aligned
+    np.testing.assert_allclose(dw, expected, rtol=2e-3, atol=2e-3 * np.abs(expected).max())
+    assert abs(wrench[5]) > 1e-6  # free variant: the vertical force acts too (no water, no gravity)
+
+
+def test_zero_command_raft_does_not_move():
+    scenario = load_scenario(RIG, "OpenLoopCopper")
+    _, (a,) = simulate(scenario, np.zeros(20), [10.0])
+    np.testing.assert_array_equal(a["state"], 0)
+    np.testing.assert_array_equal(a["wrench"], 0)
+
+
+def test_drag_only_velocity_decays_as_the_drag_law_says():
+    from scipy.integrate import solve_ivp
+
+    scenario = load_scenario(RIG, "OpenLoopCopper", "raft: {initial_velocity: [0.004, -0.003, 0.05]}")
+    times = [5.0, 10.0, 20.0]
+    _, out = simulate(scenario, np.zeros(20), times)
+    mass, _, inertia, _ = composite("copper_sphere")
+    d = scenario.drag
+
+    def rhs(t, v):
+        wrench = drag_wrench(np.array([0, 0, v[2], v[0], v[1], 0]), d.linear, d.quadratic, d.angular_linear,
+                             d.angular_quadratic)
+        return [wrench[3] / mass, wrench[4] / mass, wrench[2] / inertia[2, 2]]
+
+    reference = solve_ivp(rhs, (0, 20), [0.004, -0.003, 0.05], t_eval=times, rtol=1e-10, atol=1e-14).y.T
+    for sample, expected in zip(out, reference):  # within the plant's time-discretisation error
+        np.testing.assert_allclose(sample["state"][3:], expected, rtol=1e-3, atol=0)
+    assert np.linalg.norm(out[-1]["state"][3:5]) < 0.6 * 0.005  # it really decayed
+
+
+def test_result_does_not_change_when_the_steps_shrink():
+    base = "duration: 20.0\n"
+    coarse = load_scenario(RIG, "OpenLoopCopper", base)
+    fine = load_scenario(RIG, "OpenLoopCopper", base + "time_step: 0.005\nrig: {coil_period: 0.0125}\n")
+    _, (a,) = simulate(coarse, COMMAND, [20.0])
+    _, (b,) = simulate(fine, COMMAND, [20.0])
+    displacement = np.linalg.norm(b["state"][:2])
+    assert displacement > 1e-3
+    assert np.linalg.norm(a["state"][:2] - b["state"][:2]) < 0.01 * displacement
+    assert abs(a["state"][2] - b["state"][2]) < 0.01 * abs(b["state"][2])
+
+
+def project(camera_config, p_W):
+    """Pixel (u, v) of world point p_W in the overhead camera (pinhole, Drake's camera frame)."""
+    color, _ = camera_config.MakeCameras()
+    info = color.core().intrinsics()
+    X_WC = camera_config.X_PB.GetDeterministicValue().multiply(color.core().sensor_pose_in_camera_body())
+    p_C = X_WC.inverse().multiply(p_W)
+    return np.array([info.focal_x() * p_C[0] / p_C[2] + info.center_x(),
+                     info.focal_y() * p_C[1] / p_C[2] + info.center_y()])
+
+
+@pytest.mark.parametrize("xy, yaw_deg", [((0.0, 0.0), 0.0), ((0.12, -0.08), 30.0), ((-0.2, 0.1), -75.0)])
+def test_rendered_camera_shows_the_marker_where_the_pose_says(xy, yaw_deg):
+    scenario = load_scenario(RIG, "OpenLoopCopperCamera",
+                             f"raft: {{initial_xy: [{xy[0]}, {xy[1]}], initial_yaw_deg: {yaw_deg}}}")
+    station = MakeSimStation(scenario)
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    station.GetInputPort(contract.DIPOLE_COMMANDS).FixValue(context, np.zeros(20))
+    simulator.AdvanceTo(1e-3)  # the camera's first frame, at t = 0
+    image = station.GetOutputPort(contract.CAMERA_IMAGE).Eval(context)
+    rgb = np.asarray(image.data)[:, :, :3]
+    assert rgb.shape == (scenario.sensor.camera.height, scenario.sensor.camera.width, 3)
+    gray = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+    detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(MARKER_DICTIONARY))
+    corners, ids, _ = detector.detectMarkers(gray)
+    assert ids is not None and list(ids.ravel()) == [MARKER_ID]
+    corners = corners[0].reshape(4, 2)
+    plant = get_plant(station)
+    X_WM = plant.GetFrameByName("marker").CalcPoseInWorld(plant.GetMyContextFromRoot(context))
+    np.testing.assert_allclose(corners.mean(axis=0), project(scenario.sensor.camera, X_WM.translation()), atol=1.0)
+    # Corner 0 -> 1 runs along the marker's +x axis: the image shows the raft's yaw.
+    tip = project(scenario.sensor.camera, X_WM.multiply([0.02, 0, 0]))
+    seen = corners[1] - corners[0]
+    expected = tip - project(scenario.sensor.camera, X_WM.translation())
+    angle = np.degrees(np.arccos(seen @ expected / np.linalg.norm(seen) / np.linalg.norm(expected)))
+    assert angle < 2.0

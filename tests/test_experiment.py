@@ -1,0 +1,47 @@
+"""`drake-eddy run`: a scenario runs end to end and writes its run folder."""
+
+import json
+
+import numpy as np
+
+from drake_eddy import cli
+from drake_eddy.experiment import run_experiment, yaw_of_quaternions
+from drake_eddy.scenario import load_scenario, read_yaml
+
+
+def test_cli_run_writes_the_run_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = cli.main(["run", "--scenario_file", "diagrams/rig.yaml", "--scenario_name", "OpenLoopCopper",
+                     "--scenario_text", "duration: 6.0", "--out", str(out), "--no_replay"])
+    assert code == 0
+    for name in ("scenario.yaml", "summary.json", "path.png", "timeseries.png", "log.npz"):
+        assert (out / name).stat().st_size > 0, name
+    effective = read_yaml((out / "scenario.yaml").read_text())
+    assert effective["duration"] == 6.0 and effective["open_loop"]["commands"][0][0] == 40.0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["sim_time_s"] == 6.0 and summary["realtime_factor"] > 0
+    assert summary["raft"]["displacement_m"] > 1e-5  # the open-loop command moved the raft
+    log = np.load(out / "log.npz")
+    assert log["marker_pose"].shape[1] == 9 and log["dipoles"].shape[1] == 20
+    np.testing.assert_allclose(log["dipoles"][-1, :5], [40.0, 0, 1, 0, 10.0])
+    assert "s sim" in capsys.readouterr().err  # the progress line
+
+
+def test_replay_is_recorded(tmp_path, meshcat):
+    scenario = load_scenario("diagrams/rig.yaml", "OpenLoopCopper", "duration: 2.0")
+    run_experiment(scenario, tmp_path, meshcat=meshcat, progress=False)
+    html = (tmp_path / "replay.html").read_text()
+    assert "<html" in html.lower() and len(html) > 10000
+
+
+def test_bad_scenario_is_a_clear_error(tmp_path, capsys):
+    code = cli.main(["run", "--scenario_name", "OpenLoopCopper", "--scenario_text", "rig: {m_maxx: 1}",
+                     "--out", str(tmp_path), "--no_replay"])
+    assert code == 2
+    assert "rig.m_maxx" in capsys.readouterr().err
+
+
+def test_yaw_of_quaternions():
+    yaw = np.array([0.3, -2.0, 3.0])
+    q = np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], axis=-1)
+    np.testing.assert_allclose(yaw_of_quaternions(q), yaw)

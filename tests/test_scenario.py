@@ -1,0 +1,72 @@
+"""Scenario loading: every scenario in diagrams/ loads and builds; bad keys and values are named."""
+
+from pathlib import Path
+
+import pytest
+
+from drake_eddy.experiment import build_experiment
+from drake_eddy.scenario import Scenario, ScenarioError, dump_scenario, load_scenario, scenario_names
+from drake_eddy.stations.contract import check_station
+from drake_eddy.stations.sim_station import MakeSimStation
+
+DIAGRAMS = sorted(Path(__file__).resolve().parent.parent.joinpath("diagrams").glob("*.yaml"))
+ALL = [(f, name) for f in DIAGRAMS for name in scenario_names(f)]
+
+
+def test_there_are_scenarios():
+    assert len(ALL) >= 4
+
+
+@pytest.mark.parametrize("filename, name", ALL, ids=[f"{f.stem}:{n}" for f, n in ALL])
+def test_every_scenario_loads_and_builds(filename, name):
+    scenario = load_scenario(filename, name)
+    station = MakeSimStation(scenario)
+    check_station(station, scenario)
+    if scenario.open_loop is not None:
+        diagram, loggers = build_experiment(scenario)
+        assert diagram.CreateDefaultContext() is not None and loggers
+
+
+def test_default_rig_matches_the_issue():
+    scenario = load_scenario(DIAGRAMS[0].parent / "rig.yaml", "Rig")
+    positions = sorted(tuple(c.position) for c in scenario.rig.coils)
+    assert positions == sorted((sx * 0.1, sy * 0.1, -0.15) for sx in (1, -1) for sy in (1, -1))
+    assert scenario.rig.m_max == 40.0 and scenario.rig.freq_hz == 10.0
+    assert Scenario().rig.coils == scenario.rig.coils  # the code's default rig is the file's
+
+
+@pytest.mark.parametrize("text, names", [
+    ("raft: {varient: free}", ["raft.varient", "unknown key"]),
+    ("rig: {coils: [{position: [0, 0, -0.15], gian: 3.0}]}", ["rig.coils[0].gian"]),
+    ("rig: {m_max: big}", ["rig.m_max", "number"]),
+    ("sensor: {camera: {widht: 10}}", ["sensor.camera.widht"]),
+    ("object: {shape: tungsten_cube}", ["object.shape"]),
+    ("raft: {variant: floating}", ["raft.variant"]),
+    ("time_step: -0.01", ["time_step"]),
+    ("open_loop: {commands: [[40, 0, 1, 0]]}", ["open_loop.commands[0]"]),
+    ("sensor: {dropout_probability: 1.5}", ["sensor.dropout_probability"]),
+])
+def test_bad_scenario_text_names_the_key_and_the_file(text, names):
+    with pytest.raises(ScenarioError) as error:
+        load_scenario(DIAGRAMS[0].parent / "rig.yaml", "OpenLoopCopper", text)
+    message = str(error.value)
+    assert "rig.yaml" in message and "OpenLoopCopper" in message
+    for name in names:
+        assert name in message
+
+
+def test_bad_key_in_a_file(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("Broken:\n  duration: 10.0\n  rig: {m_mx: 40}\n")
+    with pytest.raises(ScenarioError, match=r"bad\.yaml.*Broken.*\n.*rig\.m_mx"):
+        load_scenario(path, "Broken")
+    with pytest.raises(ScenarioError, match="no scenario named 'Missing'.*Broken"):
+        load_scenario(path, "Missing")
+
+
+def test_effective_scenario_round_trips():
+    scenario = load_scenario(DIAGRAMS[0].parent / "rig.yaml", "OpenLoopCopperFree", "duration: 12.5\nseed: 3")
+    again = load_scenario(scenario_text=dump_scenario(scenario))
+    assert again.duration == 12.5 and again.seed == 3 and again.raft.variant == "free"
+    assert again.open_loop.commands == scenario.open_loop.commands
+    assert dump_scenario(again) == dump_scenario(scenario)
