@@ -50,6 +50,19 @@ def unit(name, value):
     return array / np.linalg.norm(array, axis=-1, keepdims=True)
 
 
+def cross(a, b):
+    """a x b over the last axis (..., 3), broadcasting; a lean np.cross for small batched arrays."""
+    a = np.asarray(a)
+    b = np.asarray(b)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
 def rotation_basis(axis):
     """Returns (u, v), unit vectors with (u, v, w_hat) right-handed, for rotation axes ``axis`` (..., 3).
 
@@ -57,14 +70,18 @@ def rotation_basis(axis):
     w_hat is within 45 degrees of x), so the basis, and with it the rotation phase, is a deterministic
     function of the axis. Only the relative phase of several same-frequency sources depends on it.
     """
-    w = unit("axis", axis)
+    return unit_rotation_basis(unit("axis", axis))
+
+
+def unit_rotation_basis(w):
+    """``rotation_basis`` for axes ``w`` already of unit length (no validation; for hot loops)."""
     ex = np.array([1.0, 0.0, 0.0])
     ey = np.array([0.0, 1.0, 0.0])
     near_x = np.abs(w[..., 0:1]) > np.sqrt(0.5)
     reference = np.where(near_x, ey, ex)
     u = reference - w * np.sum(reference * w, axis=-1, keepdims=True)
     u /= np.linalg.norm(u, axis=-1, keepdims=True)
-    v = np.cross(w, u)
+    v = cross(w, u)
     return u, v
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from drake_eddy.physics.dipole import (
     MU0,
+    cross,
     check_nonnegative,
     check_vector3,
     dipole_field,
@@ -141,7 +142,7 @@ def induced_dipole_wrench_multi(p, axes, dipole_strengths, freqs_hz, radius, con
         g = np.sum(np.where(same[..., None], gradient, 0.0), axis=-3)
         moment = (scale * polarizability(freq, r, sigma))[..., None] * b  # induced moment m_s
         force = 0.5 * np.real(np.einsum("...j,...ij->...i", moment, np.conj(g)))
-        torque = 0.5 * np.real(np.cross(moment, np.conj(b)))
+        torque = 0.5 * np.real(cross(moment, np.conj(b)))
         wrench = wrench + np.concatenate([torque, force], axis=-1)
     return wrench
 
@@ -167,14 +168,40 @@ def spherical_frame(p, axis):
     if np.any(rho == 0):
         raise ValueError("p must be nonzero: the sphere centre cannot sit at the dipole")
     w = unit("axis", axis)
-    w_cross_p = np.cross(w, p)
+    w_cross_p = cross(w, p)
     s = np.linalg.norm(w_cross_p, axis=-1)
     theta = np.arctan2(s, np.sum(w * p, axis=-1))
     i_rho = p / rho[..., None]
     on_axis = s <= 1e-12 * rho
     i_phi = np.where(on_axis[..., None], 0.0, w_cross_p / np.where(on_axis, 1.0, s)[..., None])
-    i_theta = np.cross(i_phi, i_rho)
+    i_theta = cross(i_phi, i_rho)
     return rho, theta, i_rho, i_theta, i_phi
+
+
+def continuous_wrench_from_canonical(n, axis, c, f_theta_correction=False):
+    """The continuous model's wrench [tau; f] (..., 6) for unit direction ``n`` = p/rho (..., 3), unit
+    rotation axis ``axis`` (..., 3) and canonical values ``c`` (CanonicalValues at that rho).
+
+    With cos(theta) = w . n, i_phi sin(theta) = w x n and i_theta sin(theta) = cos(theta) n - w, the
+    seed's Eqs. 2-16 are polynomials in w, smooth on the axis too:
+    tau = (tau_rho_0 + tau_theta_90) cos(theta) n - tau_theta_90 w,
+    f = [(f_rho_0 - f_rho_90)/2 (2 cos^2(theta) - 1) + (f_rho_0 + f_rho_90)/2] n + f_phi_90 (w x n).
+    The allocator optimises over w with this form and its derivatives.
+    """
+    n = np.asarray(n, dtype=float)
+    w = np.asarray(axis, dtype=float)
+    cos_t = (w[..., 0] * n[..., 0] + w[..., 1] * n[..., 1] + w[..., 2] * n[..., 2])[..., None]
+    f0, f90 = np.asarray(c.f_rho_0)[..., None], np.asarray(c.f_rho_90)[..., None]
+    t0, t90 = np.asarray(c.tau_rho_0)[..., None], np.asarray(c.tau_theta_90)[..., None]
+    shape = np.broadcast_shapes(n.shape, w.shape, f0.shape)
+    out = np.empty(shape[:-1] + (6,))
+    out[..., :3] = (t0 + t90) * cos_t * n - t90 * w
+    f_rho = 0.5 * (f0 - f90) * (2.0 * cos_t * cos_t - 1.0) + 0.5 * (f0 + f90)
+    out[..., 3:] = f_rho * n + np.asarray(c.f_phi_90)[..., None] * cross(w, n)
+    if f_theta_correction:
+        # f_theta i_theta = -((f_rho_90 - f_rho_0)/6) sin(2 theta) i_theta = -((f90 - f0)/3) cos (cos n - w)
+        out[..., 3:] -= (f90 - f0) / 3.0 * cos_t * (cos_t * n - w)
+    return out
 
 
 def continuous_wrench(p, axis, dipole_strength, freq_hz, radius, conductivity, canonical=None,
@@ -184,26 +211,21 @@ def continuous_wrench(p, axis, dipole_strength, freq_hz, radius, conductivity, c
     f_rho = (c0 - c90)/2 cos(2 theta) + (c0 + c90)/2 with c0, c90 = f_rho_0, f_rho_90;
     f_phi = f_phi_90 sin(theta); tau_rho = tau_rho_0 cos(theta); tau_theta = tau_theta_90 sin(theta);
     f_theta = tau_phi = 0; f = f_rho i_rho + f_phi i_phi, tau = tau_rho i_rho + tau_theta i_theta.
-    On the axis this is f = f_rho i_rho, tau = tau_rho i_rho.
+    On the axis this is f = f_rho i_rho, tau = tau_rho i_rho. (Evaluated in the equivalent polynomial
+    form of ``continuous_wrench_from_canonical``.)
 
     ``canonical``: canonical model ``(rho, M, f, r, sigma) -> CanonicalValues`` (default: the truth
     ``canonical_values``). ``f_theta_correction``: add the physical f_theta =
     -((f_rho_90 - f_rho_0)/6) sin(2 theta) along i_theta, which the published model omits (off by default).
     """
-    rho, theta, i_rho, i_theta, i_phi = spherical_frame(p, axis)
+    p = check_vector3("p", p)
+    rho = np.linalg.norm(p, axis=-1)
+    if np.any(rho == 0):
+        raise ValueError("p must be nonzero: the sphere centre cannot sit at the dipole")
+    w = unit("axis", axis)
     canonical = canonical_values if canonical is None else canonical
     c = canonical(rho, dipole_strength, freq_hz, radius, conductivity)
-    cos_t, sin_t = np.cos(theta), np.sin(theta)
-    f_rho = 0.5 * (c.f_rho_0 - c.f_rho_90) * np.cos(2.0 * theta) + 0.5 * (c.f_rho_0 + c.f_rho_90)
-    f_phi = c.f_phi_90 * sin_t
-    tau_rho = c.tau_rho_0 * cos_t
-    tau_theta = c.tau_theta_90 * sin_t
-    force = f_rho[..., None] * i_rho + f_phi[..., None] * i_phi
-    if f_theta_correction:
-        f_theta = -(c.f_rho_90 - c.f_rho_0) / 6.0 * np.sin(2.0 * theta)
-        force = force + f_theta[..., None] * i_theta
-    torque = tau_rho[..., None] * i_rho + tau_theta[..., None] * i_theta
-    return np.concatenate([torque, force], axis=-1)
+    return continuous_wrench_from_canonical(p / rho[..., None], w, c, f_theta_correction)
 
 
 CANONICAL_THETAS = (0.0, 0.5 * np.pi, np.pi)

@@ -234,6 +234,22 @@ class TestContinuousModel:
         corrected = continuous_wrench(p, axis, **COPPER_RIG, f_theta_correction=True)
         np.testing.assert_allclose(corrected, truth, atol=1e-9 * scale)
 
+    @pytest.mark.parametrize("theta_deg", [0, 10, 45, 90, 120, 180])
+    def test_polynomial_form_equals_the_published_angular_form(self, theta_deg):
+        """Eqs. 2-7 written out in the spherical frame, against the code's polynomial form."""
+        rng = np.random.default_rng(theta_deg)
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        theta = np.radians(theta_deg)
+        p = pose_at_theta(axis, theta, 0.25, rng.normal(size=3))
+        c = canonical_values(0.25, **COPPER_RIG)
+        _, _, i_rho, i_theta, i_phi = spherical_frame(p, axis)
+        f_rho = (c.f_rho_0 - c.f_rho_90) / 2 * np.cos(2 * theta) + (c.f_rho_0 + c.f_rho_90) / 2
+        force = f_rho * i_rho + c.f_phi_90 * np.sin(theta) * i_phi
+        torque = c.tau_rho_0 * np.cos(theta) * i_rho + c.tau_theta_90 * np.sin(theta) * i_theta
+        np.testing.assert_allclose(continuous_wrench(p, axis, **COPPER_RIG), np.concatenate([torque, force]),
+                                   rtol=1e-10, atol=1e-10 * abs(c.f_phi_90))
+
     def test_f_theta_is_a_quarter_of_f_rho_0_at_45_degrees(self):
         c = canonical_values(RHO, **CANONICAL)
         w = np.array([0, 0, 1.0])
