@@ -241,23 +241,17 @@ def _off(num_coils, residual):
                       residual=float(residual), iterations=0)
 
 
-def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, weights=np.ones(6),
-             canonical=None, max_iterations=30, tolerance=1e-10):
-    """The paper's allocation (Eq. 17) with the continuous model: see the module docstring.
+def allocation_starts(n, c, w_des, weights, m_max):
+    """The Newton starts: (coil index (S,), s = M^2/m_max^2 (S,), unit axis (S, 3)), or None when no
+    coil can help. ``n`` (N, 3) unit offsets of the object from the coils, ``c`` their canonical
+    values at M = 1.
 
-    ``p_W`` [m] the object centre, ``w_des`` [tau; f] [N m, N] (world, about the object centre),
-    ``coil_positions`` (N, 3) [m], object ``radius`` [m] and ``conductivity`` [S/m], rotation
-    ``freq_hz``, strength bound ``m_max`` [A m^2], ``weights`` the diagonal of Q (6). Returns an
-    Allocation; a zero (weighted) desired wrench gives M = 0. Deterministic; never NaN.
+    The local minima of the reduced cost (best s per axis) on a fixed grid of axes: each coil's
+    STARTS_PER_COIL lowest, plus the EXTRA_STARTS next lowest over all coils. The cost is multimodal
+    in the axis and the lowest grid points often lie outside the best basin, so starts are basins,
+    not just low values.
     """
-    p_W, w_des, coils, weights = _validate(p_W, w_des, coil_positions, m_max, weights)
-    if not np.any(weights * w_des):
-        return _off(len(coils), 0.0)
-    n, c = _unit_canonical(p_W - coils, radius, conductivity, freq_hz, canonical)
-    num_coils = len(coils)
-    # Starting axes: the local minima of the reduced cost (best s per axis) on a fixed grid of axes,
-    # the MAX_STARTS lowest over all coils (the cost is multimodal in the axis: the lowest grid
-    # points often lie outside the best basin, so starts are basins, not just low values).
+    num_coils = len(n)
     cand = _CANDIDATES
     coil_of = np.repeat(np.arange(num_coils), len(cand))
     scout = _Problem(n[coil_of], _take(c, coil_of), w_des, weights, m_max)
@@ -274,11 +268,31 @@ def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, w
     extra = rest[np.argsort(ranked.reshape(-1)[rest], kind="stable")[:EXTRA_STARTS]]
     index = np.concatenate([chosen, extra])
     index = index[np.isfinite(ranked.reshape(-1)[index])]
-    if len(index) == 0:  # no coil can push towards w_des: switch off
+    if len(index) == 0:
+        return None
+    return coil_of[index], s_all[index], w_all[index]
+
+
+def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, weights=np.ones(6),
+             canonical=None, max_iterations=30, tolerance=1e-10):
+    """The paper's allocation (Eq. 17) with the continuous model: see the module docstring.
+
+    ``p_W`` [m] the object centre, ``w_des`` [tau; f] [N m, N] (world, about the object centre),
+    ``coil_positions`` (N, 3) [m], object ``radius`` [m] and ``conductivity`` [S/m], rotation
+    ``freq_hz``, strength bound ``m_max`` [A m^2], ``weights`` the diagonal of Q (6). Returns an
+    Allocation; a zero (weighted) desired wrench gives M = 0. Deterministic; never NaN.
+    """
+    p_W, w_des, coils, weights = _validate(p_W, w_des, coil_positions, m_max, weights)
+    if not np.any(weights * w_des):
+        return _off(len(coils), 0.0)
+    n, c = _unit_canonical(p_W - coils, radius, conductivity, freq_hz, canonical)
+    num_coils = len(coils)
+    starts = allocation_starts(n, c, w_des, weights, m_max)
+    if starts is None:  # no coil can push towards w_des: switch off
         return _off(num_coils, float(np.sum(weights * w_des**2)))
-    coil_of = coil_of[index]
+    coil_of, s0, w0 = starts
     problem = _Problem(n[coil_of], _take(c, coil_of), w_des, weights, m_max)
-    s, w, cost, iterations = _newton(problem, s_all[index], w_all[index], max_iterations, tolerance)
+    s, w, cost, iterations = _newton(problem, s0, w0, max_iterations, tolerance)
     best = int(np.argmin(cost))
     coil = int(coil_of[best])
     strength = float(m_max * np.sqrt(s[best]))

@@ -14,7 +14,8 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import PlanarJoint
 
 from drake_eddy.models_path import PACKAGE_NAME, add_package
-from drake_eddy.physics.bodies import PAPER_OBJECTS
+from drake_eddy.models_gen import MARKER_LIFT_M
+from drake_eddy.physics.bodies import PAPER_OBJECTS, RAFT
 
 
 @dataclass
@@ -37,6 +38,18 @@ def object_sphere_radius(shape):
         return spec.dimensions["radius"]
     volume = spec.properties().mass / spec.material.density
     return (3.0 * volume / (4.0 * np.pi)) ** (1.0 / 3.0)
+
+
+def object_height(shape):
+    """z [m] of the object's centre in the raft frame R: it hangs under the raft's bottom face. On the
+    planar rig R floats in the world's z = 0 plane, so this is also the object's world z."""
+    return -(RAFT.dimensions["length"] / 2.0 + PAPER_OBJECTS[shape].bounding_box()[2] / 2.0)
+
+
+def object_offset_in_marker(shape):
+    """p_MBo [m], the object's centre in the marker frame M (axes parallel to the raft's R): the
+    marker sits on the raft's top face, MARKER_LIFT_M above it."""
+    return np.array([0.0, 0.0, object_height(shape) - (RAFT.dimensions["length"] / 2.0 + MARKER_LIFT_M)])
 
 
 def coil_pose(coil_config):

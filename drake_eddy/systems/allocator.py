@@ -1,0 +1,75 @@
+"""Allocator: the desired wrench to one coil's rotating-dipole command, every control step."""
+
+import time
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from drake_eddy.control.allocation import allocate, allocate_canonical
+from drake_eddy.systems.coil_array import COMMAND_SIZE
+from drake_eddy.systems.pose_smoother import STATE_SIZE
+
+METHODS = {"continuous": allocate, "canonical": allocate_canonical}
+INFO_SIZE = 4
+"""allocation_info: [coil (-1: all off), residual (weighted squared error), iterations, solve_time [s]]."""
+
+
+class Allocator(LeafSystem):
+    """Solves the allocation problem (drake_eddy.control.allocation) every ``period`` s.
+
+    Input ports: ``desired_wrench`` (6) [tau; f] (world, about the object centre), ``estimated_state``
+    (6) [x, y, yaw, vx, vy, yaw_rate] (the object is at (x, y, ``object_z``)), ``object_parameters`` (2)
+    [radius [m], conductivity [S/m]], ``staleness`` (1) [s] since the last valid pose.
+    Output ports (state, no direct feedthrough): ``dipole_commands`` (5N) [M, w_x, w_y, w_z, f_hz] per
+    coil (one coil on), ``allocation_info`` (4) (see ``INFO_SIZE``).
+
+    ``method``: "continuous" (the paper's allocator) or "canonical" (the three-mode baseline).
+    Safety rule: a non-finite input, a non-positive radius or a pose older than ``max_staleness`` s
+    switches all coils off (info coil = -1). ``offset`` [s] delays the update within the period (set it
+    to half a period to let the controller's update come first).
+    """
+
+    def __init__(self, coil_positions, freq_hz, m_max, weights, object_z, period, method="continuous",
+                 max_staleness=0.5, offset=0.0):
+        super().__init__()
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
+        if not (np.isfinite(max_staleness) and max_staleness > 0):
+            raise ValueError(f"max_staleness must be finite and > 0, got {max_staleness!r}")
+        self._solve = METHODS[method]
+        self._coils = np.asarray(coil_positions, dtype=float).reshape(-1, 3)
+        self._freq_hz, self._m_max = float(freq_hz), float(m_max)
+        self._weights = np.asarray(weights, dtype=float).reshape(6)
+        self._object_z = float(object_z)
+        self._max_staleness = float(max_staleness)
+        n = len(self._coils)
+        self._wrench = self.DeclareVectorInputPort("desired_wrench", 6)
+        self._state = self.DeclareVectorInputPort("estimated_state", STATE_SIZE)
+        self._parameters = self.DeclareVectorInputPort("object_parameters", 2)
+        self._staleness = self.DeclareVectorInputPort("staleness", 1)
+        self._commands_index = self.DeclareDiscreteState(COMMAND_SIZE * n)
+        self._info_index = self.DeclareDiscreteState(np.array([-1.0, 0.0, 0.0, 0.0]))
+        self.DeclareStateOutputPort("dipole_commands", self._commands_index)
+        self.DeclareStateOutputPort("allocation_info", self._info_index)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
+
+    def _update(self, context, discrete_state):
+        w_des = self._wrench.Eval(context)
+        state = self._state.Eval(context)
+        radius, conductivity = self._parameters.Eval(context)
+        staleness = self._staleness.Eval(context)[0]
+        commands = np.zeros(COMMAND_SIZE * len(self._coils))
+        info = np.array([-1.0, 0.0, 0.0, 0.0])
+        inputs = np.concatenate([w_des, state, [radius, conductivity, staleness]])
+        safe = (np.all(np.isfinite(inputs)) and radius > 0 and conductivity >= 0
+                and staleness <= self._max_staleness)
+        if safe:
+            start = time.perf_counter()
+            result = self._solve([state[0], state[1], self._object_z], w_des, self._coils, radius, conductivity,
+                                 self._freq_hz, self._m_max, self._weights)
+            solve_time = time.perf_counter() - start
+            commands = result.command(len(self._coils), self._freq_hz)
+            coil = result.coil if result.dipole_strength > 0 else -1
+            info = np.array([coil, result.residual, result.iterations, solve_time])
+        discrete_state.get_mutable_vector(self._commands_index).set_value(commands)
+        discrete_state.get_mutable_vector(self._info_index).set_value(info)

@@ -1,0 +1,92 @@
+"""PoseSmoother: marker measurements to the object's planar pose and velocity (Kalman filter)."""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from drake_eddy.control.trajectories import wrap_angle
+from drake_eddy.systems.marker_sensor import MEASUREMENT_SIZE, measurement_pose
+
+STATE_SIZE = 6
+"""The estimate [x, y, yaw, vx, vy, yaw_rate] of the object centre on the water (world; m, rad, m/s, rad/s)."""
+NEVER = 1e9  # staleness [s] before the first valid measurement
+
+
+class PoseSmoother(LeafSystem):
+    """A constant-velocity Kalman filter on the planar pose (x, y, yaw) of the object.
+
+    Input port ``measurement`` (9): marker measurements [valid, t_capture, x, y, z, qw, qx, qy, qz]
+    (drake_eddy.systems.marker_sensor). Each new valid frame (t_capture later than the last used) is
+    turned into the object centre's pose, p_WBo = p_WM + R_WM p_MBo (``p_MBo``: the object centre in
+    the marker frame) and the marker's yaw, and fused. Invalid or repeated frames are skipped: the
+    filter only predicts and its covariance grows.
+    Output ports (state, no direct feedthrough): ``estimated_state`` (6) [x, y, yaw, vx, vy, yaw_rate],
+    yaw unwrapped (continuous across +-pi); ``staleness`` (1), the time [s] since the last valid
+    frame's capture (1e9 before the first).
+
+    Model: white-noise acceleration of spectral density ``acceleration_noise`` [m^2 s^-3] (and
+    ``yaw_acceleration_noise`` [rad^2 s^-3]); measurement noise ``position_noise_m`` [m] and
+    ``yaw_noise_rad`` [rad]. Updates every ``period`` [s]. The first valid frame initialises the pose with
+    zero velocity.
+    """
+
+    def __init__(self, p_MBo=(0.0, 0.0, 0.0), period=1.0 / 30.0, position_noise_m=2e-4, yaw_noise_rad=2e-3,
+                 acceleration_noise=1e-9, yaw_acceleration_noise=1e-7):
+        super().__init__()
+        values = dict(period=period, position_noise_m=position_noise_m, yaw_noise_rad=yaw_noise_rad,
+                      acceleration_noise=acceleration_noise, yaw_acceleration_noise=yaw_acceleration_noise)
+        for name, value in values.items():
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        self._p_MBo = np.asarray(p_MBo, dtype=float).reshape(3)
+        self._R = np.diag([position_noise_m**2, position_noise_m**2, yaw_noise_rad**2])
+        self._q = np.array([acceleration_noise, acceleration_noise, yaw_acceleration_noise])
+        self._measurement = self.DeclareVectorInputPort("measurement", MEASUREMENT_SIZE)
+        self._estimate = self.DeclareDiscreteState(STATE_SIZE)
+        self._covariance = self.DeclareDiscreteState(np.eye(STATE_SIZE).reshape(-1))
+        # [time of the last update, capture time of the last valid frame (-inf: none)]
+        self._times = self.DeclareDiscreteState(np.array([0.0, -np.inf]))
+        self._staleness = self.DeclareDiscreteState(np.array([NEVER]))
+        self.DeclareStateOutputPort("estimated_state", self._estimate)
+        self.DeclareStateOutputPort("staleness", self._staleness)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    def _update(self, context, discrete_state):
+        t = context.get_time()
+        x = context.get_discrete_state(self._estimate).get_value().copy()
+        P = context.get_discrete_state(self._covariance).get_value().reshape(STATE_SIZE, STATE_SIZE).copy()
+        t_prev, t_valid = context.get_discrete_state(self._times).get_value()
+        measurement = self._measurement.Eval(context)
+        dt = max(t - t_prev, 0.0)
+        if np.isfinite(t_valid) and dt > 0:  # predict
+            F = np.eye(STATE_SIZE)
+            F[:3, 3:] = dt * np.eye(3)
+            x = F @ x
+            Q = np.zeros((STATE_SIZE, STATE_SIZE))
+            Q[:3, :3] = np.diag(self._q) * dt**3 / 3
+            Q[:3, 3:] = Q[3:, :3] = np.diag(self._q) * dt**2 / 2
+            Q[3:, 3:] = np.diag(self._q) * dt
+            P = F @ P @ F.T + Q
+        fresh = (measurement[0] > 0.5 and np.all(np.isfinite(measurement)) and measurement[1] > t_valid
+                 and np.linalg.norm(measurement[5:9]) > 0)
+        if fresh:
+            X_WM = measurement_pose(measurement)
+            R_WM = X_WM.rotation().matrix()
+            z = np.array([*(X_WM.translation() + R_WM @ self._p_MBo)[:2], np.arctan2(R_WM[1, 0], R_WM[0, 0])])
+            if not np.isfinite(t_valid):  # first frame: initialise
+                x = np.array([*z, 0.0, 0.0, 0.0])
+                P = np.diag([*np.diag(self._R), 1e-6, 1e-6, 1e-4])
+            else:
+                H = np.hstack([np.eye(3), np.zeros((3, 3))])
+                innovation = z - x[:3]
+                innovation[2] = wrap_angle(innovation[2])  # yaw: the short way round, x keeps unwrapped yaw
+                S = H @ P @ H.T + self._R
+                K = np.linalg.solve(S, H @ P).T
+                x = x + K @ innovation
+                P = (np.eye(STATE_SIZE) - K @ H) @ P
+                P = 0.5 * (P + P.T)
+            t_valid = measurement[1]
+        discrete_state.get_mutable_vector(self._estimate).set_value(x)
+        discrete_state.get_mutable_vector(self._covariance).set_value(P.reshape(-1))
+        discrete_state.get_mutable_vector(self._times).set_value([t, t_valid])
+        staleness = t - t_valid if np.isfinite(t_valid) else NEVER
+        discrete_state.get_mutable_vector(self._staleness).set_value([staleness])

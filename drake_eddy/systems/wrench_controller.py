@@ -1,0 +1,78 @@
+"""WrenchController: trajectory tracking as a desired wrench on the object (PD plus feed-forward)."""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from drake_eddy.control.trajectories import wrap_angle
+from drake_eddy.physics.bodies import raft_with_sphere
+from drake_eddy.systems.pose_smoother import STATE_SIZE
+
+
+def tracking_wrench(reference, state, mass, yaw_inertia, kp, kd, kp_yaw, kd_yaw):
+    """Desired planar wrench [tau; f] (6, world, about the object centre): the PD law on the pose error
+    plus the reference's feed-forward acceleration, scaled by the believed mass matrix
+    diag(mass, mass, yaw_inertia):
+
+        f_xy = m (a_ref + kp (p_ref - p) + kd (v_ref - v)),
+        tau_z = I_zz (alpha_ref + kp_yaw wrap(yaw_ref - yaw) + kd_yaw (yaw_rate_ref - yaw_rate)).
+
+    ``reference``: a trajectories.ReferenceSample; ``state`` [x, y, yaw, vx, vy, yaw_rate]. Gains in
+    s^-2 (kp) and s^-1 (kd)."""
+    x = np.asarray(state, dtype=float)
+    accel = reference.acceleration + kp * (reference.position - x[:2]) + kd * (reference.velocity - x[3:5])
+    alpha = (reference.yaw_acceleration + kp_yaw * wrap_angle(reference.yaw - x[2])
+             + kd_yaw * (reference.yaw_rate - x[5]))
+    wrench = np.zeros(6)
+    wrench[2] = yaw_inertia * alpha
+    wrench[3:5] = mass * accel
+    return wrench
+
+
+class WrenchController(LeafSystem):
+    """Tracks ``trajectory`` (a trajectories.PlanarTrajectory, sampled at the context time).
+
+    Input ports: ``estimated_state`` (6) [x, y, yaw, vx, vy, yaw_rate] (PoseSmoother), and
+    ``object_parameters`` (2) [radius [m], conductivity [S/m]], the current belief (the radius sets the
+    mass matrix, with the object's ``density`` [kg/m^3]).
+    Output ports (state, updated every ``period`` s; no direct feedthrough): ``desired_wrench`` (6)
+    [tau; f] (``tracking_wrench``), and ``reference`` (6) [x, y, yaw, vx, vy, yaw_rate] of the
+    trajectory at the update, for logging. A non-finite estimate or parameter gives a zero wrench.
+
+    Gains from a natural frequency [rad/s] and damping ratio per axis: kp = omega^2, kd = 2 zeta omega.
+    """
+
+    def __init__(self, trajectory, period, density, position_bandwidth=0.15, yaw_bandwidth=0.3,
+                 damping_ratio=1.0):
+        super().__init__()
+        for name, value in (("period", period), ("density", density), ("position_bandwidth", position_bandwidth),
+                            ("yaw_bandwidth", yaw_bandwidth), ("damping_ratio", damping_ratio)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        self._trajectory = trajectory
+        self._density = float(density)
+        self._gains = dict(kp=position_bandwidth**2, kd=2 * damping_ratio * position_bandwidth,
+                           kp_yaw=yaw_bandwidth**2, kd_yaw=2 * damping_ratio * yaw_bandwidth)
+        self._state = self.DeclareVectorInputPort("estimated_state", STATE_SIZE)
+        self._parameters = self.DeclareVectorInputPort("object_parameters", 2)
+        wrench = self.DeclareDiscreteState(6)
+        reference = self.DeclareDiscreteState(STATE_SIZE)
+        self.DeclareStateOutputPort("desired_wrench", wrench)
+        self.DeclareStateOutputPort("reference", reference)
+        self._wrench_index, self._reference_index = wrench, reference
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    @property
+    def gains(self):
+        return dict(self._gains)
+
+    def _update(self, context, discrete_state):
+        sample = self._trajectory.sample(context.get_time())
+        state = self._state.Eval(context)
+        radius, _ = self._parameters.Eval(context)
+        reference = np.array([*sample.position, sample.yaw, *sample.velocity, sample.yaw_rate])
+        wrench = np.zeros(6)
+        if np.all(np.isfinite(state)) and np.isfinite(radius) and radius > 0:
+            mass, yaw_inertia = raft_with_sphere(radius, self._density)
+            wrench = tracking_wrench(sample, state, mass, yaw_inertia, **self._gains)
+        discrete_state.get_mutable_vector(self._wrench_index).set_value(wrench)
+        discrete_state.get_mutable_vector(self._reference_index).set_value(reference)
