@@ -25,7 +25,7 @@ $(VENV)/.installed: pyproject.toml
 	@touch $@
 
 run: setup
-	$(VENV)/bin/drake-eddy physics --out $(OUT)
+	$(VENV)/bin/drake-eddy run --scenario_file diagrams/square.yaml --scenario_name SquareCopper --out $(OUT)
 
 test: setup
 	$(PY) -m pytest -q tests

@@ -18,10 +18,14 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
+from drake_eddy.control.trajectories import wrap_angle
+from drake_eddy.control_stack import MakeControlStack, make_trajectory
 from drake_eddy.scenario import ScenarioError, dump_scenario
 from drake_eddy.stations import contract
 from drake_eddy.stations.sim_station import MakeSimStation, set_initial_velocity
+from drake_eddy.stations.raft_plant import object_offset_in_marker
 from drake_eddy.systems.coil_array import COMMAND_SIZE
+from drake_eddy.systems.marker_sensor import measurement_pose
 
 TANK_SIZE = (0.62, 0.38)  # m, for the path plot
 
@@ -39,23 +43,41 @@ def log_period(scenario):
     return min(0.1, scenario.duration / 200.0)
 
 
+STACK_LOGS = ("estimated_state", "staleness", "reference", "desired_wrench", "allocation_info",
+              "object_parameters")
+
+
 def build_experiment(scenario, meshcat=None):
-    """(diagram, loggers): the station driven by the scenario's open-loop commands, with VectorLogSinks
-    named ``marker_pose`` (truth), ``dipoles``, ``wrench`` (truth) and, with the ideal sensor,
-    ``measurement``."""
-    if scenario.open_loop is None:
-        raise ScenarioError("the scenario has no driver: give it open_loop commands")
+    """(diagram, loggers): the station driven by the scenario's control stack (closed loop) or by its
+    open-loop commands, with VectorLogSinks named ``marker_pose`` (truth), ``dipoles``, ``wrench``
+    (truth), ``measurement`` (ideal sensor) and, in closed loop, the stack's STACK_LOGS."""
     builder = DiagramBuilder()
     station = builder.AddSystem(MakeSimStation(scenario, meshcat))
-    source = builder.AddNamedSystem("open_loop", ConstantVectorSource(open_loop_commands(scenario)))
-    builder.Connect(source.get_output_port(), station.GetInputPort(contract.DIPOLE_COMMANDS))
+    commands = station.GetInputPort(contract.DIPOLE_COMMANDS)
+    stack = None
+    if scenario.controller is not None:
+        if scenario.sensor.kind != "ideal":
+            raise ScenarioError("closed loop with the rendered camera needs the camera estimator; "
+                                "use sensor: {kind: ideal}")
+        stack = builder.AddSystem(MakeControlStack(scenario))
+        builder.Connect(station.GetOutputPort(contract.MARKER_MEASUREMENT),
+                        stack.GetInputPort(contract.MARKER_MEASUREMENT))
+        builder.Connect(stack.GetOutputPort(contract.DIPOLE_COMMANDS), commands)
+    elif scenario.open_loop is not None:
+        source = builder.AddNamedSystem("open_loop", ConstantVectorSource(open_loop_commands(scenario)))
+        builder.Connect(source.get_output_port(), commands)
+    else:
+        raise ScenarioError("the scenario has no driver: give it a controller and trajectory, or open_loop")
     period = log_period(scenario)
-    ports = {"marker_pose": "truth.marker_pose", "dipoles": contract.DIPOLES, "wrench": "truth.wrench"}
+    ports = {"marker_pose": (station, "truth.marker_pose"), "dipoles": (station, contract.DIPOLES),
+             "wrench": (station, "truth.wrench")}
     if scenario.sensor.kind == "ideal":
-        ports["measurement"] = contract.MARKER_MEASUREMENT
+        ports["measurement"] = (station, contract.MARKER_MEASUREMENT)
+    if stack is not None:
+        ports.update({name: (stack, name) for name in STACK_LOGS})
     loggers = {}
-    for name, port in ports.items():
-        loggers[name] = LogVectorOutput(station.GetOutputPort(port), builder, publish_period=period)
+    for name, (system, port) in ports.items():
+        loggers[name] = LogVectorOutput(system.GetOutputPort(port), builder, publish_period=period)
         loggers[name].set_name(f"log_{name}")
     diagram = builder.Build()
     diagram.set_name("experiment")
@@ -128,15 +150,37 @@ def run_experiment(scenario, out_dir, meshcat=None, progress=True):
     return summary
 
 
+def object_track(scenario, data):
+    """(t, xy (T,2), yaw (T,)) of the true object centre from the logged true marker pose, from its
+    first frame on."""
+    p_MBo = object_offset_in_marker(scenario.object.shape)
+    valid = data["marker_pose"][:, 0] > 0
+    rows = data["marker_pose"][valid]
+    xy = np.array([measurement_pose(row).multiply(p_MBo)[:2] for row in rows])
+    return data["marker_pose_t"][valid], xy, yaw_of_quaternions(rows[:, 5:9])
+
+
+def tracking_errors(scenario, data):
+    """(t, position error [m] (T,), heading error [rad] (T,), reference xy (T,2)) of the true object
+    against the trajectory."""
+    t, xy, yaw = object_track(scenario, data)
+    reference = make_trajectory(scenario.trajectory).sample_many(t)
+    position = np.linalg.norm(xy - reference.position, axis=1)
+    heading = np.abs(wrap_angle(yaw - reference.yaw))
+    return t, position, heading, reference.position
+
+
 def summarize(scenario, data, wall_time_s):
-    pose = data["marker_pose"]
+    valid = data["marker_pose"][:, 0] > 0  # the noise-free marker pose, valid from its first frame
+    pose = data["marker_pose"][valid]
     xy = pose[:, 2:4]
-    t = data["marker_pose_t"]
+    t = data["marker_pose_t"][valid]
     speeds = np.linalg.norm(np.diff(xy, axis=0), axis=1) / np.diff(t) if len(t) > 1 else np.zeros(1)
     wrench = data["wrench"]
-    return {
+    summary = {
         "scenario": {"object": scenario.object.shape, "variant": scenario.raft.variant,
-                     "sensor": scenario.sensor.kind},
+                     "sensor": scenario.sensor.kind,
+                     "driver": "closed_loop" if scenario.controller is not None else "open_loop"},
         "sim_time_s": float(scenario.duration),
         "wall_time_s": wall_time_s,
         "realtime_factor": float(scenario.duration / wall_time_s) if wall_time_s > 0 else None,
@@ -147,6 +191,24 @@ def summarize(scenario, data, wall_time_s):
         "wrench": {"max_force_N": float(np.max(np.linalg.norm(wrench[:, 3:], axis=1))),
                    "max_torque_N_m": float(np.max(np.linalg.norm(wrench[:, :3], axis=1)))},
     }
+    if scenario.controller is not None:
+        _, position, heading, _ = tracking_errors(scenario, data)
+        info = data["allocation_info"]
+        solved = info[:, 0] >= 0
+        summary["tracking"] = {
+            "position_error_mean_m": float(np.mean(position)),
+            "position_error_rms_m": float(np.sqrt(np.mean(position**2))),
+            "position_error_max_m": float(np.max(position)),
+            "position_error_final_m": float(position[-1]),
+            "heading_error_mean_rad": float(np.mean(heading)),
+            "heading_error_max_rad": float(np.max(heading)),
+        }
+        summary["allocator"] = {
+            "method": scenario.controller.allocator,
+            "solve_time_median_s": float(np.median(info[solved, 3])) if np.any(solved) else None,
+            "active_fraction": float(np.mean(solved)),
+        }
+    return summary
 
 
 def plot_run(scenario, data, out):
@@ -162,8 +224,13 @@ def plot_run(scenario, data, out):
     ax.scatter(coils[:, 0], coils[:, 1], marker="s", s=80, color="0.5", label="Omnimagnets")
     for i, (x, y) in enumerate(coils[:, :2]):
         ax.annotate(str(i), (x, y), textcoords="offset points", xytext=(6, 6))
-    ax.plot(pose[:, 2], pose[:, 3], color="tab:red", label="raft (marker) path")
-    ax.plot(pose[:1, 2], pose[:1, 3], "o", color="tab:red")
+    _, xy, _ = object_track(scenario, data)
+    if scenario.controller is not None:
+        reference = make_trajectory(scenario.trajectory)
+        ref = reference.sample_many(np.linspace(0, min(reference.duration, scenario.duration), 2000)).position
+        ax.plot(ref[:, 0], ref[:, 1], "--", color="0.3", label="reference")
+    ax.plot(xy[:, 0], xy[:, 1], color="tab:red", label="object path")
+    ax.plot(xy[:1, 0], xy[:1, 1], "o", color="tab:red")
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -172,10 +239,17 @@ def plot_run(scenario, data, out):
     fig.savefig(out / "path.png", dpi=120)
     plt.close(fig)
 
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True, constrained_layout=True)
-    axes[0].plot(t, (pose[:, 2:4] - pose[0, 2:4]) * 1e3)
-    axes[0].set_ylabel("displacement [mm]")
-    axes[0].legend(["x", "y"])
+    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True, constrained_layout=True)
+    if scenario.controller is not None:
+        te, position, heading, _ = tracking_errors(scenario, data)
+        axes[0].plot(te, position * 1e3, label="position error [mm]")
+        axes[0].plot(te, np.degrees(heading), label="heading error [deg]")
+        axes[0].set_ylabel("tracking error")
+        axes[0].legend()
+    else:
+        axes[0].plot(t, (pose[:, 2:4] - pose[0, 2:4]) * 1e3)
+        axes[0].set_ylabel("displacement [mm]")
+        axes[0].legend(["x", "y"])
     wrench = data["wrench"]
     axes[1].plot(data["wrench_t"], wrench[:, 3:5] * 1e6)
     axes[1].set_ylabel("eddy force [uN]")
@@ -184,7 +258,11 @@ def plot_run(scenario, data, out):
     axes[2].plot(data["dipoles_t"], dipoles[:, :, 0])
     axes[2].set_ylabel("M [A m^2]")
     axes[2].legend([f"coil {i}" for i in range(dipoles.shape[1])], fontsize=8)
-    axes[2].set_xlabel("time [s]")
+    active = np.where(dipoles[:, :, 0].max(axis=1) > 0, dipoles[:, :, 0].argmax(axis=1), -1)
+    axes[3].step(data["dipoles_t"], active, where="post")
+    axes[3].set_yticks(range(-1, dipoles.shape[1]), ["off"] + [str(i) for i in range(dipoles.shape[1])])
+    axes[3].set_ylabel("active coil")
+    axes[3].set_xlabel("time [s]")
     for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.savefig(out / "timeseries.png", dpi=120)

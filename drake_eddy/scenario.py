@@ -123,9 +123,47 @@ class OpenLoopConfig:
 
 
 @dataclass
+class TrajectoryConfig:
+    """The reference for the object centre (drake_eddy.control.trajectories): ``kind`` "square" (edges at
+    constant heading, turning in place at the corners to face the next edge), "block_u" (the letter's
+    outline at constant heading) or "hold". ``center`` [m], ``size`` [m] (square side, U height),
+    cruise ``speed`` [m/s], ``yaw_rate`` [rad/s], ``max_acceleration`` [m/s^2], ``heading_deg`` [deg]
+    (the square's first edge direction, the U's constant heading, the hold's yaw), ``duration`` [s]
+    (hold only)."""
+    kind: str = "square"
+    center: List[float] = field(default_factory=lambda: [0.0, 0.0])
+    size: float = 0.1
+    speed: float = 5e-4
+    yaw_rate: float = 0.02
+    max_acceleration: float = 1e-4
+    heading_deg: float = 0.0
+    duration: float = 60.0
+
+
+@dataclass
+class ControllerConfig:
+    """The control stack: discrete ``period`` [s]; ``allocator`` "continuous" (the paper's) or "canonical"
+    (the three-mode baseline of Pham et al.); PD gains from natural frequencies [rad/s] and a damping
+    ratio; ``torque_weight`` [m^-2], the weight of tau_z against f_x, f_y in the allocation (the planar
+    rig weights only these three); ``max_staleness`` [s], the pose age beyond which all coils go off.
+    The believed object ``radius`` [m], ``conductivity`` [S/m] and ``density`` [kg/m^3] default to the
+    simulator's object (a known object)."""
+    period: float = 0.2
+    allocator: str = "continuous"
+    position_bandwidth: float = 0.15
+    yaw_bandwidth: float = 0.3
+    damping_ratio: float = 1.0
+    torque_weight: float = 100.0
+    max_staleness: float = 0.5
+    radius: Optional[float] = None
+    conductivity: Optional[float] = None
+    density: Optional[float] = None
+
+
+@dataclass
 class Scenario:
     """One runnable experiment: the rig, the object on its raft, the water, the sensor, what drives the
-    coils (``open_loop``), the plant's ``time_step`` [s] and the ``simulator`` settings, the simulated
+    coils (``open_loop`` commands, or the ``controller`` tracking the ``trajectory``), the plant's ``time_step`` [s] and the ``simulator`` settings, the simulated
     ``duration`` [s] and the ``seed`` of every random draw."""
     rig: RigConfig = field(default_factory=RigConfig)
     object: ObjectConfig = field(default_factory=ObjectConfig)
@@ -133,6 +171,8 @@ class Scenario:
     drag: DragConfig = field(default_factory=DragConfig)
     sensor: SensorConfig = field(default_factory=SensorConfig)
     open_loop: Optional[OpenLoopConfig] = None
+    controller: Optional[ControllerConfig] = None
+    trajectory: Optional[TrajectoryConfig] = None
     time_step: float = 0.02
     simulator: SimulatorConfig = field(default_factory=SimulatorConfig)
     duration: float = 60.0
@@ -238,6 +278,26 @@ def _validate(scenario, where):
     for i, coil in enumerate(scenario.rig.coils):
         if len(coil.position) != 3 or len(coil.rpy_deg) != 3:
             problems.append(f"rig.coils[{i}]: position and rpy_deg need 3 numbers each")
+    if scenario.controller is not None:
+        if scenario.open_loop is not None:
+            problems.append("open_loop and controller: give one driver, not both")
+        if scenario.trajectory is None:
+            problems.append("controller: needs a trajectory")
+        if scenario.controller.allocator not in ("continuous", "canonical"):
+            problems.append(f"controller.allocator: {scenario.controller.allocator!r} is not 'continuous' or 'canonical'")
+        for key in ("period", "position_bandwidth", "yaw_bandwidth", "damping_ratio", "max_staleness"):
+            value = getattr(scenario.controller, key)
+            if not (math.isfinite(value) and value > 0):
+                problems.append(f"controller.{key}: must be finite and > 0, got {value!r}")
+        for key in ("radius", "conductivity", "density"):
+            value = getattr(scenario.controller, key)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                problems.append(f"controller.{key}: must be finite and > 0, got {value!r}")
+    if scenario.trajectory is not None:
+        if scenario.trajectory.kind not in ("square", "block_u", "hold"):
+            problems.append(f"trajectory.kind: {scenario.trajectory.kind!r} is not 'square', 'block_u' or 'hold'")
+        if len(scenario.trajectory.center) != 2:
+            problems.append("trajectory.center: needs 2 numbers [x, y]")
     if scenario.open_loop is not None:
         if len(scenario.open_loop.commands) > len(scenario.rig.coils):
             problems.append("open_loop.commands: more rows than coils")

@@ -1,0 +1,39 @@
+# Closed-loop trajectory tracking on the default rig (see rig.yaml): the paper's square and Block U.
+#   drake-eddy run --scenario_file diagrams/square.yaml --scenario_name SquareCopper
+# The square: side 0.1 m centred on the tank, first edge along +x from the corner (-0.05, -0.05),
+# 0.5 mm/s on the edges, turning in place at 0.02 rad/s at each corner (about 20 min in all).
+
+SquareCopper: &square_copper
+  object: {shape: copper_sphere}
+  raft: {variant: planar, initial_xy: [-0.05, -0.05], initial_yaw_deg: 0.0}
+  sensor: {kind: ideal, rate_hz: 30.0, position_noise_m: 2.0e-4, rotation_noise_rad: 2.0e-3}
+  controller: {period: 0.2, allocator: continuous}
+  trajectory: {kind: square, center: [0.0, 0.0], size: 0.1, speed: 5.0e-4, yaw_rate: 0.02,
+               max_acceleration: 1.0e-4, heading_deg: 0.0}
+  duration: 1200.0
+  seed: 0
+
+SquareCopperCanonical:
+  <<: *square_copper
+  controller: {period: 0.2, allocator: canonical}
+
+SquareAluminium: &square_aluminium
+  <<: *square_copper
+  object: {shape: aluminium_sphere}
+
+SquareAluminiumCanonical:
+  <<: *square_aluminium
+  controller: {period: 0.2, allocator: canonical}
+
+# The University of Utah "Block U" outline, 0.2 m tall, traced at constant heading at 0.25 mm/s
+# (about 72 minutes, as in the paper's Fig. 1). Starts at the outline's first vertex.
+BlockUCopper: &block_u_copper
+  <<: *square_copper
+  raft: {variant: planar, initial_xy: [-0.08, 0.1], initial_yaw_deg: 0.0}
+  trajectory: {kind: block_u, center: [0.0, 0.0], size: 0.2, speed: 2.5e-4, yaw_rate: 0.02,
+               max_acceleration: 1.0e-3, heading_deg: 0.0}
+  duration: 4380.0
+
+BlockUAluminium:
+  <<: *block_u_copper
+  object: {shape: aluminium_sphere}

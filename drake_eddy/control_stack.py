@@ -1,0 +1,94 @@
+"""The control stack: marker measurements -> PoseSmoother -> WrenchController -> Allocator -> commands.
+
+``MakeControlStack(scenario)`` returns a Diagram named "control_stack" that connects to a station
+(sim or hardware) only through the contract ports of drake_eddy.stations.contract:
+
+- input ``marker.measurement`` (9), the station's output of the same name;
+- output ``coils.dipole_commands`` (5N), for the station's input of the same name;
+- outputs for logs: ``estimated_state`` (6), ``staleness`` (1), ``reference`` (6),
+  ``desired_wrench`` (6), ``allocation_info`` (4) and ``object_parameters`` (2, the belief).
+"""
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from drake_eddy.control import trajectories
+from drake_eddy.control.allocation import PLANAR_WEIGHTS
+from drake_eddy.physics.bodies import PAPER_OBJECTS
+from drake_eddy.stations import contract
+from drake_eddy.stations.raft_plant import object_height, object_offset_in_marker
+from drake_eddy.systems.allocator import Allocator
+from drake_eddy.systems.pose_smoother import PoseSmoother
+from drake_eddy.systems.wrench_controller import WrenchController
+
+def make_trajectory(config):
+    """The PlanarTrajectory of a TrajectoryConfig."""
+    heading = np.radians(config.heading_deg)
+    if config.kind == "square":
+        return trajectories.square(config.center, config.size, config.speed, config.yaw_rate,
+                                   config.max_acceleration, start_heading=heading)
+    if config.kind == "block_u":
+        return trajectories.block_u(config.center, config.size, config.speed, config.yaw_rate,
+                                    config.max_acceleration, heading=heading)
+    return trajectories.hold(config.center, heading, config.duration)
+
+
+def controller_belief(scenario):
+    """(radius [m], conductivity [S/m], density [kg/m^3]) the controller believes in: the scenario's
+    ``controller`` values, defaulting to the simulator's object (a known object)."""
+    from drake_eddy.stations.sim_station import object_parameters
+
+    radius, conductivity = object_parameters(scenario)
+    c = scenario.controller
+    density = PAPER_OBJECTS[scenario.object.shape].material.density
+    return (c.radius or radius, c.conductivity or conductivity, c.density or density)
+
+
+def allocation_weights(controller_config):
+    """The diagonal of Q for the planar rig: (tau_z, f_x, f_y), tau_z scaled by ``torque_weight``."""
+    weights = PLANAR_WEIGHTS.copy()
+    weights[2] *= controller_config.torque_weight
+    return weights
+
+
+def MakeControlStack(scenario):
+    """The control stack Diagram for ``scenario`` (which must have ``controller`` and ``trajectory``)."""
+    config = scenario.controller
+    if config is None or scenario.trajectory is None:
+        raise ValueError("MakeControlStack needs a scenario with a controller and a trajectory")
+    builder = DiagramBuilder()
+    p_MBo = object_offset_in_marker(scenario.object.shape)
+    sensor = scenario.sensor
+    smoother = builder.AddNamedSystem("pose_smoother", PoseSmoother(
+        p_MBo, period=1.0 / sensor.rate_hz, position_noise_m=max(sensor.position_noise_m, 1e-5),
+        yaw_noise_rad=max(sensor.rotation_noise_rad, 1e-4)))
+    radius, conductivity, density = controller_belief(scenario)
+    belief = builder.AddNamedSystem("object_belief", ConstantVectorSource([radius, conductivity]))
+    trajectory = make_trajectory(scenario.trajectory)
+    controller = builder.AddNamedSystem("wrench_controller", WrenchController(
+        trajectory, config.period, density, config.position_bandwidth, config.yaw_bandwidth, config.damping_ratio))
+    rig = scenario.rig
+    coil_positions = np.array([c.position for c in rig.coils], dtype=float)
+    object_z = object_height(scenario.object.shape)
+    allocator = builder.AddNamedSystem("allocator", Allocator(
+        coil_positions, rig.freq_hz, rig.m_max, allocation_weights(config), object_z, config.period,
+        method=config.allocator, max_staleness=config.max_staleness, offset=0.5 * config.period))
+
+    builder.ExportInput(smoother.GetInputPort("measurement"), contract.MARKER_MEASUREMENT)
+    for system in (controller, allocator):
+        builder.Connect(smoother.GetOutputPort("estimated_state"), system.GetInputPort("estimated_state"))
+        builder.Connect(belief.get_output_port(), system.GetInputPort("object_parameters"))
+    builder.Connect(smoother.GetOutputPort("staleness"), allocator.GetInputPort("staleness"))
+    builder.Connect(controller.GetOutputPort("desired_wrench"), allocator.GetInputPort("desired_wrench"))
+    builder.ExportOutput(allocator.GetOutputPort("dipole_commands"), contract.DIPOLE_COMMANDS)
+    builder.ExportOutput(smoother.GetOutputPort("estimated_state"), "estimated_state")
+    builder.ExportOutput(smoother.GetOutputPort("staleness"), "staleness")
+    builder.ExportOutput(controller.GetOutputPort("reference"), "reference")
+    builder.ExportOutput(controller.GetOutputPort("desired_wrench"), "desired_wrench")
+    builder.ExportOutput(allocator.GetOutputPort("allocation_info"), "allocation_info")
+    builder.ExportOutput(belief.get_output_port(), "object_parameters")
+    stack = builder.Build()
+    stack.set_name("control_stack")
+    return stack
+

@@ -1,0 +1,92 @@
+"""The control stack and the closed loop: contract wiring, safety, and tracking on the square."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from drake_eddy.control_stack import MakeControlStack, allocation_weights, controller_belief, make_trajectory
+from drake_eddy.experiment import build_experiment, run_experiment
+from drake_eddy.scenario import load_scenario
+from drake_eddy.stations import contract
+
+SQUARE = "diagrams/square.yaml"
+
+
+def test_stack_exports_the_contract_ports():
+    scenario = load_scenario(SQUARE, "SquareCopper")
+    stack = MakeControlStack(scenario)
+    assert stack.GetInputPort(contract.MARKER_MEASUREMENT).size() == 9
+    assert stack.GetOutputPort(contract.DIPOLE_COMMANDS).size() == 5 * len(scenario.rig.coils)
+    assert not stack.HasDirectFeedthrough(0, stack.GetOutputPort(contract.DIPOLE_COMMANDS).get_index())
+
+
+def test_known_object_belief_and_weights():
+    scenario = load_scenario(SQUARE, "SquareAluminium")
+    radius, conductivity, density = controller_belief(scenario)
+    assert (radius, conductivity, density) == (0.02, 3.5e7, 2700.0)
+    scenario = load_scenario(SQUARE, "SquareCopper", "controller: {radius: 0.03, torque_weight: 25.0}")
+    assert controller_belief(scenario)[0] == 0.03
+    np.testing.assert_allclose(allocation_weights(scenario.controller), [0, 0, 25, 1, 1, 0])
+
+
+def test_lost_marker_switches_the_coils_off():
+    """The stack's safety rule end to end: every frame lost after 2 s -> all coils off once the pose is
+    older than max_staleness."""
+    scenario = load_scenario(SQUARE, "SquareCopper", "duration: 6.0\ncontroller: {max_staleness: 0.5}")
+    stack = MakeControlStack(scenario)
+    simulator = Simulator(stack)
+    context = simulator.get_mutable_context()
+    port = stack.GetInputPort(contract.MARKER_MEASUREMENT)
+    commands = stack.GetOutputPort(contract.DIPOLE_COMMANDS)
+    measurement = np.array([1.0, 0.0, -0.05, -0.04, 0.0105, 1.0, 0, 0, 0])
+    for t in np.arange(0.0, 2.0, 1 / 30):
+        measurement[1] = t
+        port.FixValue(context, measurement)
+        simulator.AdvanceTo(t + 1 / 60)
+    assert np.count_nonzero(commands.Eval(context)) > 0  # a pose error: some coil is on
+    lost = measurement.copy()
+    lost[0] = 0.0
+    port.FixValue(context, lost)
+    simulator.AdvanceTo(2.0 + 0.5 + 2 * scenario.controller.period)
+    np.testing.assert_array_equal(commands.Eval(context), 0)
+    assert stack.GetOutputPort("staleness").Eval(context)[0] > 0.5
+
+
+@pytest.fixture(scope="module")
+def square_runs(tmp_path_factory):
+    """The first edge and corner of SquareCopper (320 s), with both allocators, on the same seed."""
+    out = tmp_path_factory.mktemp("square")
+    summaries = {}
+    for allocator in ("continuous", "canonical"):
+        scenario = load_scenario(SQUARE, "SquareCopper",
+                                 f"duration: 320.0\ncontroller: {{allocator: {allocator}}}")
+        summaries[allocator] = run_experiment(scenario, out / allocator, progress=False)
+    return summaries
+
+
+def test_square_copper_tracks_with_bounded_error(square_runs):
+    tracking = square_runs["continuous"]["tracking"]
+    print(f"\nSquareCopper (320 s), continuous model: {tracking}")
+    assert tracking["position_error_max_m"] < 3e-3
+    assert tracking["position_error_mean_m"] < 1.5e-3
+    assert tracking["heading_error_max_rad"] < np.radians(5)
+
+
+def test_baseline_tracks_worse_than_the_continuous_method(square_runs):
+    ours, base = square_runs["continuous"]["tracking"], square_runs["canonical"]["tracking"]
+    print(f"\nSquareCopper 320 s, mean position error: continuous {ours['position_error_mean_m'] * 1e3:.3f} mm, "
+          f"canonical {base['position_error_mean_m'] * 1e3:.3f} mm; mean heading error: continuous "
+          f"{np.degrees(ours['heading_error_mean_rad']):.3f} deg, canonical {np.degrees(base['heading_error_mean_rad']):.3f} deg")
+    assert base["heading_error_mean_rad"] > ours["heading_error_mean_rad"]
+    assert base["position_error_mean_m"] >= 0.98 * ours["position_error_mean_m"]
+
+
+def test_every_square_scenario_builds_a_closed_loop():
+    for name in ("SquareCopper", "SquareCopperCanonical", "BlockUCopper", "SquareAluminium", "BlockUAluminium"):
+        diagram, loggers = build_experiment(load_scenario(SQUARE, name))
+        assert "allocation_info" in loggers
+
+
+def test_block_u_reference_duration():
+    trajectory = make_trajectory(load_scenario(SQUARE, "BlockUCopper").trajectory)
+    assert trajectory.duration / 60 == pytest.approx(72, rel=0.05)
