@@ -18,7 +18,7 @@ Rig: &rig
   raft: {variant: planar, initial_xy: [0.0, 0.0], initial_yaw_deg: 0.0}
   drag: {linear: 0.02, quadratic: 0.5, angular_linear: 2.0e-5, angular_quadratic: 0.0}
   sensor: {kind: ideal, rate_hz: 30.0, position_noise_m: 2.0e-4, rotation_noise_rad: 2.0e-3}
-  time_step: 0.02
+  time_step: 0.05
   duration: 60.0
   seed: 0
 

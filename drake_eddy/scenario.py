@@ -173,7 +173,7 @@ class Scenario:
     open_loop: Optional[OpenLoopConfig] = None
     controller: Optional[ControllerConfig] = None
     trajectory: Optional[TrajectoryConfig] = None
-    time_step: float = 0.02
+    time_step: float = 0.05
     simulator: SimulatorConfig = field(default_factory=SimulatorConfig)
     duration: float = 60.0
     seed: int = 0

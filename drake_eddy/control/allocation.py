@@ -72,7 +72,7 @@ def _neighbours(points, count):
 
 
 _CANDIDATES = fibonacci_sphere(1024)
-_NEIGHBOURS = _neighbours(_CANDIDATES, 8)
+_NEIGHBOURS = _neighbours(_CANDIDATES, 6)
 STARTS_PER_COIL = 2  # Newton starts per coil: its two lowest local minima on the candidate grid
 EXTRA_STARTS = 4  # and the next lowest local minima over all coils
 
@@ -127,13 +127,13 @@ class _Problem:
         return continuous_wrench_from_canonical(self.n, w, self.c) * self.gain
 
     def cost(self, s, w):
-        r = self.d - s[:, None] * self.g(w)
+        r = self.d - s[..., None] * self.g(w)
         return 0.5 * np.sum(r * r, axis=-1)
 
     def best_s(self, g):
         """Clipped least-squares s in [0, 1] for the (normalised) unit wrenches g (..., 6)."""
-        den = np.sum(g * g, axis=-1)
-        num = np.sum(g * self.d, axis=-1)
+        den = np.einsum("...r,...r->...", g, g)
+        num = g @ self.d
         return np.clip(np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0), 0.0, 1.0)
 
 
@@ -253,18 +253,22 @@ def allocation_starts(n, c, w_des, weights, m_max):
     """
     num_coils = len(n)
     cand = _CANDIDATES
+    grid = _Problem(n[:, None, :], type(c)(*(np.asarray(v)[:, None] for v in c)), w_des, weights, m_max)
+    g = grid.g(cand[None, :, :])  # (N, D, 6), broadcast over coils and axes
+    s_grid = grid.best_s(g)
+    r = grid.d - s_grid[..., None] * g
+    costs = 0.5 * np.einsum("nkr,nkr->nk", r, r)
     coil_of = np.repeat(np.arange(num_coils), len(cand))
-    scout = _Problem(n[coil_of], _take(c, coil_of), w_des, weights, m_max)
-    w_all = np.tile(cand, (num_coils, 1))
-    s_all = scout.best_s(scout.g(w_all))
-    costs = scout.cost(s_all, w_all).reshape(num_coils, len(cand))
+    s_all, w_all = s_grid.reshape(-1), np.tile(cand, (num_coils, 1))
     off = s_all.reshape(costs.shape) <= 0.0  # flat regions where the coil cannot help (M = 0)
     is_min = (costs <= np.min(costs[:, _NEIGHBOURS], axis=2)) & ~off
     ranked = np.where(is_min, costs, np.inf)
     order = np.argsort(ranked, axis=1, kind="stable")
     per_coil = order[:, :STARTS_PER_COIL]  # the paper's two starts per coil, as basins
     chosen = (np.arange(num_coils)[:, None] * len(cand) + per_coil).reshape(-1)
-    rest = np.setdiff1d(np.flatnonzero(np.isfinite(ranked.reshape(-1))), chosen)
+    remaining = np.isfinite(ranked.reshape(-1))
+    remaining[chosen] = False
+    rest = np.flatnonzero(remaining)
     extra = rest[np.argsort(ranked.reshape(-1)[rest], kind="stable")[:EXTRA_STARTS]]
     index = np.concatenate([chosen, extra])
     index = index[np.isfinite(ranked.reshape(-1)[index])]

@@ -88,7 +88,12 @@ def unit_rotation_basis(w):
 def rotating_dipole_phasor(dipole_strength, axis, phase=0.0):
     """Complex phasor m_tilde = M (u + i v) exp(i phase) [A m^2], shape (..., 3), of a dipole of
     strength ``dipole_strength`` M (...) rotating right-handed about ``axis`` (..., 3)."""
-    u, v = rotation_basis(axis)
+    return unit_rotating_dipole_phasor(dipole_strength, unit("axis", axis), phase)
+
+
+def unit_rotating_dipole_phasor(dipole_strength, w, phase=0.0):
+    """``rotating_dipole_phasor`` for unit axes ``w`` (no validation; for hot loops)."""
+    u, v = unit_rotation_basis(w)
     scale = np.asarray(dipole_strength, dtype=float) * np.exp(1j * np.asarray(phase, dtype=float))
     return scale[..., None] * (u + 1j * v)
 

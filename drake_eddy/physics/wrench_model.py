@@ -24,12 +24,13 @@ import numpy as np
 
 from drake_eddy.physics.dipole import (
     MU0,
+    check_finite,
     cross,
     check_nonnegative,
     check_vector3,
     dipole_field,
     dipole_field_gradient,
-    rotating_dipole_phasor,
+    unit_rotating_dipole_phasor,
     unit,
 )
 
@@ -126,9 +127,16 @@ def induced_dipole_wrench_multi(p, axes, dipole_strengths, freqs_hz, radius, con
     f = check_nonnegative("freq_hz", freqs_hz)
     r = check_nonnegative("radius", radius)
     sigma = check_nonnegative("conductivity", conductivity)
-    phases = np.zeros_like(f) if phases is None else np.asarray(phases, dtype=float)
+    phases = np.zeros_like(f) if phases is None else check_finite("phases", phases)
+    return induced_dipole_wrench_unchecked(p, axes, m, f, r, sigma, phases)
 
-    m_tilde = rotating_dipole_phasor(m, axes, phases)  # (..., S, 3)
+
+def induced_dipole_wrench_unchecked(p, axes, m, f, r, sigma, phases):
+    """``induced_dipole_wrench_multi`` without argument checks, for a caller that validated its inputs
+    (float arrays; p nonzero, axes nonzero, m, f, r, sigma >= 0, phases finite): the simulator's
+    per-step path."""
+    w = axes / np.linalg.norm(axes, axis=-1, keepdims=True)
+    m_tilde = unit_rotating_dipole_phasor(m, w, phases)  # (..., S, 3)
     field = dipole_field(p, m_tilde)  # (..., S, 3)
     gradient = dipole_field_gradient(p, m_tilde)  # (..., S, 3, 3)
     f = np.broadcast_to(f, field.shape[:-1])
@@ -140,7 +148,8 @@ def induced_dipole_wrench_multi(p, axes, dipole_strengths, freqs_hz, radius, con
         same = (f == freq)[..., None]  # sources that interfere with each other
         b = np.sum(np.where(same, field, 0.0), axis=-2)
         g = np.sum(np.where(same[..., None], gradient, 0.0), axis=-3)
-        moment = (scale * polarizability(freq, r, sigma))[..., None] * b  # induced moment m_s
+        beta = polarizability_of_x(2.0 * np.pi * freq * MU0 * sigma * np.asarray(r, dtype=float) ** 2)
+        moment = (scale * beta)[..., None] * b  # induced moment m_s
         force = 0.5 * np.real(np.einsum("...j,...ij->...i", moment, np.conj(g)))
         torque = 0.5 * np.real(cross(moment, np.conj(b)))
         wrench = wrench + np.concatenate([torque, force], axis=-1)

@@ -11,7 +11,7 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drake_eddy.physics.wrench_model import continuous_wrench, induced_dipole_wrench_multi
+from drake_eddy.physics.wrench_model import continuous_wrench, induced_dipole_wrench_unchecked
 from drake_eddy.systems.coil_array import COMMAND_SIZE
 
 MODELS = ("truth", "continuous")
@@ -95,6 +95,9 @@ class EddyCurrentWrench(LeafSystem):
             return
         p = self.sphere_position(context) - self._coil_positions[active]
         rho = np.linalg.norm(p, axis=1)
+        if np.any(rho == 0):  # the sphere centre at a dipole: no defined wrench; apply none
+            output.SetFromVector(np.zeros(6))
+            return
         if not self._warned and np.any(rho < MIN_DISTANCE_RATIO * radius):
             self._warned = True
             warnings.warn(
@@ -102,7 +105,8 @@ class EddyCurrentWrench(LeafSystem):
                 f"{MIN_DISTANCE_RATIO:g} radii ({MIN_DISTANCE_RATIO * radius:.4g} m): outside the far-field "
                 f"model's validity; computing anyway (warned once)", ModelValidityWarning, stacklevel=2)
         if self._model == "truth":
-            wrench = induced_dipole_wrench_multi(p, axes[active], m[active], freqs[active], radius, conductivity)
+            wrench = induced_dipole_wrench_unchecked(p, axes[active], m[active], freqs[active], radius, conductivity,
+                                                     np.zeros(len(p)))
         else:
             wrench = np.sum(continuous_wrench(p, axes[active], m[active], freqs[active], radius, conductivity),
                             axis=0)

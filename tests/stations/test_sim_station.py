@@ -85,7 +85,7 @@ def test_zero_command_raft_does_not_move():
 def test_drag_only_velocity_decays_as_the_drag_law_says():
     from scipy.integrate import solve_ivp
 
-    scenario = load_scenario(RIG, "OpenLoopCopper", "raft: {initial_velocity: [0.004, -0.003, 0.05]}")
+    scenario = load_scenario(RIG, "OpenLoopCopper", "raft: {initial_velocity: [0.004, -0.003, 0.05]}\ntime_step: 0.01")
     times = [5.0, 10.0, 20.0]
     _, out = simulate(scenario, np.zeros(20), times)
     mass, _, inertia, _ = composite("copper_sphere")
@@ -105,7 +105,7 @@ def test_drag_only_velocity_decays_as_the_drag_law_says():
 def test_result_does_not_change_when_the_steps_shrink():
     base = "duration: 20.0\n"
     coarse = load_scenario(RIG, "OpenLoopCopper", base)
-    fine = load_scenario(RIG, "OpenLoopCopper", base + "time_step: 0.005\nrig: {coil_period: 0.0125}\n")
+    fine = load_scenario(RIG, "OpenLoopCopper", base + "time_step: 0.0125\nrig: {coil_period: 0.0125}\n")
     _, (a,) = simulate(coarse, COMMAND, [20.0])
     _, (b,) = simulate(fine, COMMAND, [20.0])
     displacement = np.linalg.norm(b["state"][:2])

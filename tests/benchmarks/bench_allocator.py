@@ -1,0 +1,99 @@
+"""Allocator benchmark (`make bench`): our projected Newton against scipy's SLSQP on the same problems
+and the same starts, measured in one run; and the simulated Block U's wall time.
+
+Reports median solve times, their ratio and the residuals side by side; results also go to
+out/bench/allocator.json and out/bench/block_u.json. Targets (issue 4): <= 1 ms median for 4 coils,
+>= 20x faster than SLSQP at equal or better residual; Block U (72 min) under 3 min wall.
+"""
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize
+
+from drake_eddy.control import allocation
+from drake_eddy.control.allocation import PLANAR_WEIGHTS, allocate, allocation_starts
+from drake_eddy.physics.wrench_model import continuous_wrench
+
+COILS = np.array([[0.1, 0.1, -0.15], [-0.1, 0.1, -0.15], [-0.1, -0.1, -0.15], [0.1, -0.1, -0.15]])
+R, SIGMA, F, M_MAX = 0.02, 5.8e7, 10.0, 40.0
+WEIGHTS = PLANAR_WEIGHTS * np.array([1, 1, 100.0, 1, 1, 1])
+
+
+def problems(count, seed=0):
+    rng = np.random.default_rng(seed)
+    for k in range(count):
+        p = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.12, 0.12), -0.03])
+        if k % 2:
+            w_des = continuous_wrench(p - COILS[rng.integers(4)], rng.normal(size=3), rng.uniform(5, 40), F, R, SIGMA)
+        else:
+            w_des = rng.normal(size=6) * np.array([3e-6] * 3 + [3e-5] * 3)
+        yield p, w_des
+
+
+def slsqp(p, w_des):
+    """SLSQP over (M, psi, xi), axis (sin psi cos xi, sin psi sin xi, cos psi), from allocate's starts."""
+    n, c = allocation._unit_canonical(p - COILS, R, SIGMA, F, None)
+    coil_of, s0, w0 = allocation_starts(n, c, w_des, WEIGHTS, M_MAX)
+    scale = np.sum(WEIGHTS * w_des**2)
+    best = np.inf
+    for coil, s, w in zip(coil_of, s0, w0):
+        def cost(x):
+            axis = np.array([np.sin(x[1]) * np.cos(x[2]), np.sin(x[1]) * np.sin(x[2]), np.cos(x[1])])
+            model = continuous_wrench(p - COILS[coil], axis, x[0], F, R, SIGMA)
+            return np.sum(WEIGHTS * (w_des - model) ** 2) / scale
+        x0 = [M_MAX * np.sqrt(s), np.arccos(np.clip(w[2], -1, 1)), np.arctan2(w[1], w[0])]
+        result = minimize(cost, x0, method="SLSQP", bounds=[(0, M_MAX), (0, np.pi), (-np.pi, np.pi)],
+                          options=dict(ftol=1e-14, maxiter=200))
+        best = min(best, result.fun * scale)
+    return best
+
+
+def test_allocator_against_slsqp():
+    ours_t, theirs_t, ours_r, theirs_r, scales = [], [], [], [], []
+    for p, w_des in problems(100):
+        start = time.perf_counter()
+        ours = allocate(p, w_des, COILS, R, SIGMA, F, M_MAX, WEIGHTS)
+        ours_t.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        theirs = slsqp(p, w_des)
+        theirs_t.append(time.perf_counter() - start)
+        ours_r.append(ours.residual)
+        theirs_r.append(theirs)
+        scales.append(np.sum(WEIGHTS * w_des**2))
+    ours_r, theirs_r, scales = map(np.array, (ours_r, theirs_r, scales))
+    result = {
+        "problems": len(ours_t),
+        "newton_median_s": float(np.median(ours_t)),
+        "slsqp_median_s": float(np.median(theirs_t)),
+        "speedup_median": float(np.median(theirs_t) / np.median(ours_t)),
+        "newton_relative_residual_median": float(np.median(ours_r / scales)),
+        "slsqp_relative_residual_median": float(np.median(theirs_r / scales)),
+        "fraction_newton_equal_or_better": float(np.mean(ours_r <= theirs_r * (1 + 1e-6) + 1e-12 * scales)),
+    }
+    print("\nallocator benchmark (4 coils, planar weights, 100 problems, half feasible):")
+    for key, value in result.items():
+        print(f"  {key:<36s} {value:.4g}")
+    out = Path("out/bench")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "allocator.json").write_text(json.dumps(result, indent=2))
+    assert result["speedup_median"] > 0
+
+
+def test_block_u_wall_time(tmp_path):
+    from drake_eddy.experiment import run_experiment
+    from drake_eddy.scenario import load_scenario
+
+    scenario = load_scenario("diagrams/square.yaml", "BlockUCopper")
+    summary = run_experiment(scenario, tmp_path, progress=True)
+    result = {key: summary[key] for key in ("sim_time_s", "wall_time_s", "realtime_factor")}
+    result["tracking"] = summary["tracking"]
+    result["target_wall_s"] = 180.0
+    print(f"\nBlock U (ideal sensor): {summary['sim_time_s']:.0f} s simulated in {summary['wall_time_s']:.1f} s wall "
+          f"({summary['realtime_factor']:.1f}x realtime; target: under 180 s), "
+          f"mean position error {summary['tracking']['position_error_mean_m'] * 1e3:.3f} mm")
+    out = Path("out/bench")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "block_u.json").write_text(json.dumps(result, indent=2))
