@@ -37,3 +37,9 @@ BlockUCopper: &block_u_copper
 BlockUAluminium:
   <<: *block_u_copper
   object: {shape: aluminium_sphere}
+
+# The same square seen through the rendered overhead camera (640x480, 30 fps, RenderEngineVtk) and the
+# ArucoEstimator instead of the ideal marker sensor.
+SquareCopperCamera:
+  <<: *square_copper
+  sensor: {kind: rendered, position_noise_m: 5.0e-4, rotation_noise_rad: 5.0e-3}

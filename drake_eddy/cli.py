@@ -20,12 +20,48 @@ def main(argv=None):
                           "written either way")
     run.add_argument("--no_replay", action="store_true", help="do not record replay.html (no Meshcat at all)")
     run.add_argument("--quiet", action="store_true", help="no progress line")
+    calibrate = commands.add_parser(
+        "calibrate-camera", help="camera intrinsics from chessboard images, written as an OpenCV YAML file")
+    calibrate.add_argument("images", nargs="+", help="image files (PNG, JPEG, ...) showing the chessboard")
+    calibrate.add_argument("--pattern", default="9x6", help="inner corners, columns x rows (default: %(default)s)")
+    calibrate.add_argument("--square", type=float, required=True, help="chessboard square side [m]")
+    calibrate.add_argument("--out", default="hardware/calibration/camera.yaml", help="(default: %(default)s)")
     args = parser.parse_args(argv)
+    if args.command == "calibrate-camera":
+        return calibrate_command(args)
     if args.command == "physics":
         from drake_eddy import physics_report
         physics_report.run(args.out)
     elif args.command == "run":
         return run_command(args)
+    return 0
+
+
+def calibrate_command(args):
+    import cv2
+
+    from drake_eddy.perception.marker_pose import calibrate_from_chessboards, save_calibration
+
+    try:
+        columns, rows = (int(v) for v in args.pattern.lower().split("x"))
+    except ValueError:
+        print(f"drake-eddy calibrate-camera: --pattern must look like 9x6, got {args.pattern!r}", file=sys.stderr)
+        return 2
+    images = []
+    for path in args.images:
+        image = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
+        if image is None:
+            print(f"drake-eddy calibrate-camera: cannot read {path}", file=sys.stderr)
+            return 2
+        images.append(image)
+    try:
+        rms, K, dist, size, used = calibrate_from_chessboards(images, (columns, rows), args.square)
+    except ValueError as e:
+        print(f"drake-eddy calibrate-camera: {e}", file=sys.stderr)
+        return 2
+    save_calibration(args.out, K, dist, size, rms)
+    print(f"calibrated from {used} of {len(images)} images: reprojection RMS {rms:.3f} px, "
+          f"fx {K[0, 0]:.2f}, fy {K[1, 1]:.2f}, cx {K[0, 2]:.2f}, cy {K[1, 2]:.2f}; wrote {args.out}")
     return 0
 
 

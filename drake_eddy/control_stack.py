@@ -3,7 +3,8 @@
 ``MakeControlStack(scenario)`` returns a Diagram named "control_stack" that connects to a station
 (sim or hardware) only through the contract ports of drake_eddy.stations.contract:
 
-- input ``marker.measurement`` (9), the station's output of the same name;
+- input ``marker.measurement`` (9) with the ideal sensor, or ``camera.rgb_image`` (ImageRgba8U) with
+  the rendered (or real) camera, which then goes through the ArucoEstimator first;
 - output ``coils.dipole_commands`` (5N), for the station's input of the same name;
 - outputs for logs: ``estimated_state`` (6), ``staleness`` (1), ``reference`` (6),
   ``desired_wrench`` (6), ``allocation_info`` (4) and ``object_parameters`` (2, the belief).
@@ -17,8 +18,9 @@ from drake_eddy.control import trajectories
 from drake_eddy.control.allocation import PLANAR_WEIGHTS
 from drake_eddy.physics.bodies import PAPER_OBJECTS
 from drake_eddy.stations import contract
-from drake_eddy.stations.raft_plant import object_height, object_offset_in_marker
+from drake_eddy.stations.raft_plant import marker_height, object_height, object_offset_in_marker
 from drake_eddy.systems.allocator import Allocator
+from drake_eddy.systems.aruco_estimator import ArucoEstimator
 from drake_eddy.systems.pose_smoother import PoseSmoother
 from drake_eddy.systems.wrench_controller import WrenchController
 
@@ -32,6 +34,23 @@ def make_trajectory(config):
         return trajectories.block_u(config.center, config.size, config.speed, config.yaw_rate,
                                     config.max_acceleration, heading=heading)
     return trajectories.hold(config.center, heading, config.duration)
+
+
+def make_aruco_estimator(camera_config, planar=True):
+    """The ArucoEstimator for a Drake CameraConfig (simulation: intrinsics from its CameraInfo, no
+    distortion), reading each frame half a period after the camera samples it; ``planar``: the marker
+    floats flat at the raft's top face (``marker_height``)."""
+    from drake_eddy.models_gen import MARKER_DICTIONARY, MARKER_ID, MARKER_SIDE_M
+    from drake_eddy.perception.marker_pose import camera_matrix_from_info
+    from drake_eddy.stations.sim_station import camera_intrinsics_and_pose
+
+    info, X_WC = camera_intrinsics_and_pose(camera_config)
+    period = 1.0 / camera_config.fps
+    return ArucoEstimator(camera_matrix_from_info(info), np.zeros(5), X_WC, MARKER_SIDE_M, MARKER_DICTIONARY,
+                          MARKER_ID, period, offset=0.5 * period, capture_delay=0.5 * period,
+                          image_size=(camera_config.width, camera_config.height),
+                          plane_z=marker_height() if planar else None)
+
 
 
 def controller_belief(scenario):
@@ -60,9 +79,20 @@ def MakeControlStack(scenario):
     builder = DiagramBuilder()
     p_MBo = object_offset_in_marker(scenario.object.shape)
     sensor = scenario.sensor
+    camera = sensor.kind != "ideal"
+    rate = sensor.camera.fps if camera else sensor.rate_hz
     smoother = builder.AddNamedSystem("pose_smoother", PoseSmoother(
-        p_MBo, period=1.0 / sensor.rate_hz, position_noise_m=max(sensor.position_noise_m, 1e-5),
+        p_MBo, period=1.0 / rate, position_noise_m=max(sensor.position_noise_m, 1e-5),
         yaw_noise_rad=max(sensor.rotation_noise_rad, 1e-4)))
+    if camera:
+        estimator = builder.AddNamedSystem("aruco_estimator", make_aruco_estimator(
+            sensor.camera, planar=scenario.raft.variant == "planar"))
+        builder.Connect(estimator.GetOutputPort("measurement"), smoother.GetInputPort("measurement"))
+        builder.ExportInput(estimator.GetInputPort("rgb_image"), contract.CAMERA_IMAGE)
+        builder.ExportOutput(estimator.GetOutputPort("measurement"), "measurement")
+        builder.ExportOutput(estimator.GetOutputPort("counts"), "estimator_counts")
+    else:
+        builder.ExportInput(smoother.GetInputPort("measurement"), contract.MARKER_MEASUREMENT)
     radius, conductivity, density = controller_belief(scenario)
     belief = builder.AddNamedSystem("object_belief", ConstantVectorSource([radius, conductivity]))
     trajectory = make_trajectory(scenario.trajectory)
@@ -75,7 +105,6 @@ def MakeControlStack(scenario):
         coil_positions, rig.freq_hz, rig.m_max, allocation_weights(config), object_z, config.period,
         method=config.allocator, max_staleness=config.max_staleness, offset=0.5 * config.period))
 
-    builder.ExportInput(smoother.GetInputPort("measurement"), contract.MARKER_MEASUREMENT)
     for system in (controller, allocator):
         builder.Connect(smoother.GetOutputPort("estimated_state"), system.GetInputPort("estimated_state"))
         builder.Connect(belief.get_output_port(), system.GetInputPort("object_parameters"))

@@ -56,12 +56,9 @@ def build_experiment(scenario, meshcat=None):
     commands = station.GetInputPort(contract.DIPOLE_COMMANDS)
     stack = None
     if scenario.controller is not None:
-        if scenario.sensor.kind != "ideal":
-            raise ScenarioError("closed loop with the rendered camera needs the camera estimator; "
-                                "use sensor: {kind: ideal}")
         stack = builder.AddSystem(MakeControlStack(scenario))
-        builder.Connect(station.GetOutputPort(contract.MARKER_MEASUREMENT),
-                        stack.GetInputPort(contract.MARKER_MEASUREMENT))
+        sensed = contract.MARKER_MEASUREMENT if scenario.sensor.kind == "ideal" else contract.CAMERA_IMAGE
+        builder.Connect(station.GetOutputPort(sensed), stack.GetInputPort(sensed))
         builder.Connect(stack.GetOutputPort(contract.DIPOLE_COMMANDS), commands)
     elif scenario.open_loop is not None:
         source = builder.AddNamedSystem("open_loop", ConstantVectorSource(open_loop_commands(scenario)))
@@ -75,6 +72,9 @@ def build_experiment(scenario, meshcat=None):
         ports["measurement"] = (station, contract.MARKER_MEASUREMENT)
     if stack is not None:
         ports.update({name: (stack, name) for name in STACK_LOGS})
+        if scenario.sensor.kind != "ideal":
+            ports["measurement"] = (stack, "measurement")
+            ports["estimator_counts"] = (stack, "estimator_counts")
     loggers = {}
     for name, (system, port) in ports.items():
         loggers[name] = LogVectorOutput(system.GetOutputPort(port), builder, publish_period=period)

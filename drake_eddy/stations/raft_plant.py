@@ -46,10 +46,15 @@ def object_height(shape):
     return -(RAFT.dimensions["length"] / 2.0 + PAPER_OBJECTS[shape].bounding_box()[2] / 2.0)
 
 
+def marker_height():
+    """z [m] of the marker frame M in the raft frame R: the raft's top face plus MARKER_LIFT_M. On the
+    planar rig, also the marker's world z."""
+    return RAFT.dimensions["length"] / 2.0 + MARKER_LIFT_M
+
+
 def object_offset_in_marker(shape):
-    """p_MBo [m], the object's centre in the marker frame M (axes parallel to the raft's R): the
-    marker sits on the raft's top face, MARKER_LIFT_M above it."""
-    return np.array([0.0, 0.0, object_height(shape) - (RAFT.dimensions["length"] / 2.0 + MARKER_LIFT_M)])
+    """p_MBo [m], the object's centre in the marker frame M (axes parallel to the raft's R)."""
+    return np.array([0.0, 0.0, object_height(shape) - marker_height()])
 
 
 def coil_pose(coil_config):

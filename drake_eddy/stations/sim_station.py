@@ -5,7 +5,9 @@ from pydrake.geometry import MakeRenderEngineVtk, MeshcatVisualizer, MeshcatVisu
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.sensors import RgbdSensor, RgbdSensorDiscrete
+from pydrake.common.value import Value
+from pydrake.systems.primitives import ZeroOrderHold
+from pydrake.systems.sensors import ImageRgba8U, RgbdSensor
 
 from drake_eddy.physics.bodies import PAPER_OBJECTS
 from drake_eddy.physics.coils import Omnimagnet
@@ -31,17 +33,27 @@ def object_parameters(scenario):
     return radius, conductivity
 
 
+def camera_intrinsics_and_pose(camera_config):
+    """(CameraInfo, X_WC) of the colour camera of a Drake CameraConfig (its parent frame: the world)."""
+    color, _ = camera_config.MakeCameras()
+    X_WC = camera_config.X_PB.GetDeterministicValue().multiply(color.core().sensor_pose_in_camera_body())
+    return color.core().intrinsics(), X_WC
+
+
 def add_rendered_camera(builder, station_plant, camera_config):
-    """Adds RenderEngineVtk and a discrete RgbdSensor (period 1/fps) from a Drake CameraConfig looking
-    at the scene; returns the RgbdSensorDiscrete."""
+    """Adds RenderEngineVtk, an RgbdSensor from a Drake CameraConfig and a zero-order hold sampling its
+    colour image every 1/fps s (only colour is rendered); returns the hold, whose output is the image."""
     scene_graph = station_plant.scene_graph
     if not scene_graph.HasRenderer(camera_config.renderer_name):
         scene_graph.AddRenderer(camera_config.renderer_name, MakeRenderEngineVtk(RenderEngineVtkParams()))
     color, depth = camera_config.MakeCameras()
-    sensor = RgbdSensor(scene_graph.world_frame_id(), camera_config.X_PB.GetDeterministicValue(), color, depth)
-    discrete = builder.AddNamedSystem("camera", RgbdSensorDiscrete(sensor, 1.0 / camera_config.fps, False))
-    builder.Connect(scene_graph.get_query_output_port(), discrete.query_object_input_port())
-    return discrete
+    sensor = builder.AddNamedSystem("camera", RgbdSensor(
+        scene_graph.world_frame_id(), camera_config.X_PB.GetDeterministicValue(), color, depth))
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    image = Value[ImageRgba8U](ImageRgba8U(camera_config.width, camera_config.height))
+    hold = builder.AddNamedSystem("camera_sampler", ZeroOrderHold(1.0 / camera_config.fps, image))
+    builder.Connect(sensor.color_image_output_port(), hold.get_input_port())
+    return hold
 
 
 def MakeSimStation(scenario, meshcat=None):
@@ -94,7 +106,7 @@ def MakeSimStation(scenario, meshcat=None):
         builder.ExportOutput(marker.get_output_port(), contract.MARKER_MEASUREMENT)
     else:
         camera = add_rendered_camera(builder, station_plant, sensor.camera)
-        builder.ExportOutput(camera.color_image_output_port(), contract.CAMERA_IMAGE)
+        builder.ExportOutput(camera.get_output_port(), contract.CAMERA_IMAGE)
 
     truth_marker = builder.AddNamedSystem("truth_marker", MarkerSensor(raft_index, station_plant.X_RM, sensor.rate_hz))
     builder.Connect(plant.get_body_poses_output_port(), truth_marker.get_input_port())

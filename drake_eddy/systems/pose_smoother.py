@@ -18,7 +18,9 @@ class PoseSmoother(LeafSystem):
     (drake_eddy.systems.marker_sensor). Each new valid frame (t_capture later than the last used) is
     turned into the object centre's pose, p_WBo = p_WM + R_WM p_MBo (``p_MBo``: the object centre in
     the marker frame) and the marker's yaw, and fused. Invalid or repeated frames are skipped: the
-    filter only predicts and its covariance grows.
+    filter only predicts and its covariance grows. A frame whose innovation's squared Mahalanobis
+    distance exceeds ``gate`` is an outlier and skipped too, unless no frame was fused for
+    ``reacquire_after`` s, when the next frame re-initialises the pose (yaw kept unwrapped).
     Output ports (state, no direct feedthrough): ``estimated_state`` (6) [x, y, yaw, vx, vy, yaw_rate],
     yaw unwrapped (continuous across +-pi); ``staleness`` (1), the time [s] since the last valid
     frame's capture (1e9 before the first).
@@ -30,16 +32,18 @@ class PoseSmoother(LeafSystem):
     """
 
     def __init__(self, p_MBo=(0.0, 0.0, 0.0), period=1.0 / 30.0, position_noise_m=2e-4, yaw_noise_rad=2e-3,
-                 acceleration_noise=1e-9, yaw_acceleration_noise=1e-7):
+                 acceleration_noise=1e-9, yaw_acceleration_noise=1e-7, gate=25.0, reacquire_after=1.0):
         super().__init__()
         values = dict(period=period, position_noise_m=position_noise_m, yaw_noise_rad=yaw_noise_rad,
-                      acceleration_noise=acceleration_noise, yaw_acceleration_noise=yaw_acceleration_noise)
+                      acceleration_noise=acceleration_noise, yaw_acceleration_noise=yaw_acceleration_noise,
+                      gate=gate, reacquire_after=reacquire_after)
         for name, value in values.items():
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
         self._p_MBo = np.asarray(p_MBo, dtype=float).reshape(3)
         self._R = np.diag([position_noise_m**2, position_noise_m**2, yaw_noise_rad**2])
         self._q = np.array([acceleration_noise, acceleration_noise, yaw_acceleration_noise])
+        self._gate, self._reacquire_after = float(gate), float(reacquire_after)
         self._measurement = self.DeclareVectorInputPort("measurement", MEASUREMENT_SIZE)
         self._estimate = self.DeclareDiscreteState(STATE_SIZE)
         self._covariance = self.DeclareDiscreteState(np.eye(STATE_SIZE).reshape(-1))
@@ -72,19 +76,22 @@ class PoseSmoother(LeafSystem):
             X_WM = measurement_pose(measurement)
             R_WM = X_WM.rotation().matrix()
             z = np.array([*(X_WM.translation() + R_WM @ self._p_MBo)[:2], np.arctan2(R_WM[1, 0], R_WM[0, 0])])
-            if not np.isfinite(t_valid):  # first frame: initialise
-                x = np.array([*z, 0.0, 0.0, 0.0])
-                P = np.diag([*np.diag(self._R), 1e-6, 1e-6, 1e-4])
-            else:
-                H = np.hstack([np.eye(3), np.zeros((3, 3))])
-                innovation = z - x[:3]
-                innovation[2] = wrap_angle(innovation[2])  # yaw: the short way round, x keeps unwrapped yaw
-                S = H @ P @ H.T + self._R
+            H = np.hstack([np.eye(3), np.zeros((3, 3))])
+            innovation = z - x[:3]
+            innovation[2] = wrap_angle(innovation[2])  # yaw: the short way round, x keeps unwrapped yaw
+            S = H @ P @ H.T + self._R
+            lost = not np.isfinite(t_valid) or measurement[1] - t_valid > self._reacquire_after
+            if lost:  # first frame, or reacquired after a long loss: (re)initialise
+                yaw = z[2] if not np.isfinite(t_valid) else x[2] + innovation[2]
+                x = np.array([z[0], z[1], yaw, 0.0, 0.0, 0.0])
+                P = np.diag([*np.diag(self._R), 1e-4, 1e-4, 1e-2])  # velocities: 10 mm/s, 0.1 rad/s
+                t_valid = measurement[1]
+            elif innovation @ np.linalg.solve(S, innovation) <= self._gate:  # else: an outlier, skipped
                 K = np.linalg.solve(S, H @ P).T
                 x = x + K @ innovation
                 P = (np.eye(STATE_SIZE) - K @ H) @ P
                 P = 0.5 * (P + P.T)
-            t_valid = measurement[1]
+                t_valid = measurement[1]
         discrete_state.get_mutable_vector(self._estimate).set_value(x)
         discrete_state.get_mutable_vector(self._covariance).set_value(P.reshape(-1))
         discrete_state.get_mutable_vector(self._times).set_value([t, t_valid])

@@ -42,3 +42,23 @@ def test_station_realtime_factor():
     out.mkdir(parents=True, exist_ok=True)
     (out / "station.json").write_text(json.dumps(result, indent=2))
     assert ideal > 0 and rendered > 0
+
+
+def test_closed_loop_camera_against_ideal_sensor(tmp_path):
+    """SquareCopper's first 120 s seen by the rendered camera + ArucoEstimator, and by the ideal sensor:
+    the realtime factor with rendering (target >= 1x) and the tracking errors side by side."""
+    from drake_eddy.experiment import run_experiment
+
+    result = {}
+    for name in ("SquareCopper", "SquareCopperCamera"):
+        scenario = load_scenario("diagrams/square.yaml", name, "duration: 120.0")
+        summary = run_experiment(scenario, tmp_path / name, progress=False)
+        result[name] = {"realtime_factor": summary["realtime_factor"], **summary["tracking"]}
+    print("\nclosed loop, SquareCopper first 120 s: camera vs ideal sensor")
+    for name, values in result.items():
+        print(f"  {name:<20s} realtime {values['realtime_factor']:5.2f}x, position error mean "
+              f"{values['position_error_mean_m'] * 1e3:.3f} mm max {values['position_error_max_m'] * 1e3:.3f} mm, "
+              f"heading error mean {np.degrees(values['heading_error_mean_rad']):.3f} deg")
+    out = Path("out/bench")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "camera_vs_ideal.json").write_text(json.dumps(result, indent=2))

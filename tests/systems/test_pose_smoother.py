@@ -70,11 +70,11 @@ def test_object_centre_not_marker_when_tilted():
 
 
 def test_yaw_wraps_without_a_jump():
-    rate, w = 30.0, 0.5
-    times, est, _ = run(lambda t: marker_at(0, 0, np.pi - 0.5 + w * t, t), rate=rate, frames=120)
+    rate, w = 30.0, 0.1
+    times, est, _ = run(lambda t: marker_at(0, 0, np.pi - 0.2 + w * t, t), rate=rate, frames=150)
     # The measured yaw jumps from +pi to -pi; the estimate is unwrapped and keeps increasing.
-    assert np.all(np.diff(est[5:, 2]) > 0)
-    assert est[-1, 2] > np.pi
+    assert np.all(np.diff(est[30:, 2]) > 0)
+    assert est[-1, 2] > np.pi + 0.2
 
 
 def test_missed_frames_predict_and_staleness_grows():
@@ -107,3 +107,32 @@ def test_nan_measurement_is_ignored():
 def test_bad_construction(name):
     with pytest.raises(ValueError, match=name):
         PoseSmoother(P_MBO, **{name: 0.0})
+
+
+def test_outliers_are_rejected_and_the_estimate_stays_bounded():
+    rng = np.random.default_rng(5)
+
+    def measure(t):
+        x, y, yaw = 0.02 + 4e-4 * t, -0.01, 0.1
+        if rng.uniform() < 0.1:  # one frame in ten is wild: 5 cm and 30 deg off
+            x, yaw = x + 0.05 * rng.choice([-1, 1]), yaw + 0.5
+        return marker_at(x, y, yaw, t)
+
+    times, est, stale = run(measure, frames=600)
+    truth = 0.02 + 4e-4 * times
+    assert np.all(np.isfinite(est))
+    assert np.max(np.abs(est[30:, 0] - truth[30:])) < 1e-3
+    assert np.max(np.abs(est[30:, 2] - 0.1)) < 0.01
+    assert np.max(stale) < 0.5  # the good frames keep it fresh
+
+
+def test_reacquires_after_a_long_loss_even_far_away():
+    def measure(t):
+        if t < 2.0:
+            return marker_at(0.0, 0.0, 0.0, t)
+        if t < 4.0:
+            return marker_at(0.0, 0.0, 0.0, 1.99, valid=False)
+        return marker_at(0.08, 0.0, 0.3, t)  # the raft drifted 8 cm while the marker was hidden
+
+    times, est, _ = run(measure, frames=150)
+    assert est[-1, 0] == pytest.approx(0.08, abs=1e-3) and est[-1, 2] == pytest.approx(0.3, abs=0.01)

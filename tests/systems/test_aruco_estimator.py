@@ -1,0 +1,99 @@
+"""Tests of the ArucoEstimator LeafSystem, and the camera path of the control stack."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.sensors import ImageRgba8U
+
+from drake_eddy.control_stack import MakeControlStack, make_aruco_estimator
+from drake_eddy.experiment import run_experiment
+from drake_eddy.scenario import load_scenario
+from drake_eddy.stations import contract
+from drake_eddy.stations.raft_plant import marker_height
+from drake_eddy.stations.sim_station import MakeSimStation, get_plant
+from drake_eddy.systems.marker_sensor import measurement_pose
+
+RIG, SQUARE = "diagrams/rig.yaml", "diagrams/square.yaml"
+
+
+def camera_frame(x, y, yaw_deg):
+    scenario = load_scenario(RIG, "OpenLoopCopperCamera", f"raft: {{initial_xy: [{x}, {y}], initial_yaw_deg: {yaw_deg}}}")
+    station = MakeSimStation(scenario)
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    station.GetInputPort(contract.DIPOLE_COMMANDS).FixValue(context, np.zeros(20))
+    simulator.AdvanceTo(1e-3)
+    plant = get_plant(station)
+    X_WM = plant.GetFrameByName("marker").CalcPoseInWorld(plant.GetMyContextFromRoot(context))
+    return station.GetOutputPort(contract.CAMERA_IMAGE).Eval(context), X_WM, scenario.sensor.camera
+
+
+@pytest.fixture(scope="module")
+def frames():
+    return [camera_frame(0.0, 0.0, 0.0), camera_frame(0.15, 0.0, 0.0)]
+
+
+def step(estimator, context, simulator, image, t):
+    estimator.get_input_port().FixValue(context, image)
+    simulator.AdvanceTo(t)
+    return estimator.GetOutputPort("measurement").Eval(context).copy(), estimator.GetOutputPort("counts").Eval(context).copy()
+
+
+def test_contract_and_measurement(frames):
+    image, X_WM, camera = frames[0]
+    estimator = make_aruco_estimator(camera)
+    assert estimator.get_input_port().get_name() == "rgb_image"
+    assert estimator.GetOutputPort("measurement").size() == 9
+    assert not estimator.HasDirectFeedthrough(0, 0)
+    context = estimator.CreateDefaultContext()
+    simulator = Simulator(estimator, context)
+    measurement, counts = step(estimator, context, simulator, image, 0.02)  # first update at t = 1/60
+    assert measurement[0] == 1 and measurement[1] == pytest.approx(0.0, abs=1e-12)  # captured at t = 0
+    assert np.linalg.norm(measurement_pose(measurement).translation() - X_WM.translation()) < 1e-3
+    assert measurement_pose(measurement).translation()[2] == pytest.approx(marker_height())
+    np.testing.assert_array_equal(counts, [1, 1, 0])
+
+
+def test_blank_frame_and_impossible_jump_are_rejected(frames):
+    (here, _, camera), (there, X_there, _) = frames
+    estimator = make_aruco_estimator(camera)
+    context = estimator.CreateDefaultContext()
+    simulator = Simulator(estimator, context)
+    period = 1.0 / camera.fps
+    first, _ = step(estimator, context, simulator, here, 0.5 * period + 1e-6)
+    blank, counts = step(estimator, context, simulator, ImageRgba8U(camera.width, camera.height), 1.5 * period + 1e-6)
+    assert blank[0] == 0 and np.array_equal(blank[2:], first[2:]) and counts[2] == 1
+    # 15 cm in one frame is not a raft on water: rejected as an outlier ...
+    jumped, counts = step(estimator, context, simulator, there, 2.5 * period + 1e-6)
+    assert jumped[0] == 0 and counts[2] == 2
+    # ... until the marker has been away long enough (2 s) for the raft to have moved.
+    late, _ = step(estimator, context, simulator, there, 2.5 + 0.5 * period)
+    assert late[0] == 1
+    assert np.linalg.norm(measurement_pose(late).translation() - X_there.translation()) < 1e-3
+
+
+def test_stack_switches_coils_off_when_the_camera_loses_the_marker(frames):
+    image, _, _ = frames[0]
+    scenario = load_scenario(SQUARE, "SquareCopperCamera", "controller: {max_staleness: 0.5}")
+    stack = MakeControlStack(scenario)
+    simulator = Simulator(stack)
+    context = simulator.get_mutable_context()
+    port = stack.GetInputPort(contract.CAMERA_IMAGE)
+    commands = stack.GetOutputPort(contract.DIPOLE_COMMANDS)
+    port.FixValue(context, image)  # the raft at the tank centre, the square starts at (-0.05, -0.05)
+    simulator.AdvanceTo(2.0)
+    assert np.count_nonzero(commands.Eval(context)) > 0
+    port.FixValue(context, ImageRgba8U(scenario.sensor.camera.width, scenario.sensor.camera.height))
+    simulator.AdvanceTo(2.0 + 0.5 + 3 * scenario.controller.period)
+    np.testing.assert_array_equal(commands.Eval(context), 0)
+
+
+def test_closed_loop_square_with_the_rendered_camera(tmp_path):
+    scenario = load_scenario(SQUARE, "SquareCopperCamera", "duration: 20.0")
+    summary = run_experiment(scenario, tmp_path, progress=False)
+    tracking = summary["tracking"]
+    print(f"\nSquareCopperCamera 20 s: {tracking}, realtime factor {summary['realtime_factor']:.2f}")
+    assert tracking["position_error_max_m"] < 3e-3
+    assert tracking["heading_error_max_rad"] < np.radians(3)
+    counts = np.load(tmp_path / "log.npz")["estimator_counts"][-1]
+    assert counts[1] / counts[0] > 0.95  # nearly every frame accepted
