@@ -43,3 +43,39 @@ BlockUAluminium:
 SquareCopperCamera:
   <<: *square_copper
   sensor: {kind: rendered, position_noise_m: 5.0e-4, rotation_noise_rad: 5.0e-3}
+
+# Adaptive estimation (the paper's main contribution): the controller starts believing the sphere is
+# 30 mm in radius (50% off) and estimates it online (Gauss-Newton on the acceleration loss over 25
+# windows of 10 s, one step per control step). The conductivity is held at the material's nominal
+# value: with both free, the square's data pin down the radius to a few percent but leave sigma
+# wandering between its bounds (README, "Identifiability").
+SquareCopperAdaptive: &square_copper_adaptive
+  <<: *square_copper
+  controller:
+    period: 0.2
+    allocator: continuous
+    radius: 0.03
+    conductivity: 5.8e7
+    adaptive: {method: gauss_newton, loss: acceleration, window: 25, estimate_conductivity: false}
+
+SquareAluminiumAdaptive:
+  <<: *square_copper_adaptive
+  object: {shape: aluminium_sphere}
+  controller:
+    period: 0.2
+    allocator: continuous
+    radius: 0.03
+    conductivity: 3.5e7
+    adaptive: {method: gauss_newton, loss: acceleration, window: 25, estimate_conductivity: false}
+
+# The paper's design study: the true radius changes abruptly from 20 mm to 15 mm at 300 s.
+RadiusStep:
+  <<: *square_copper_adaptive
+  object: {shape: copper_sphere, radius_step_time: 300.0, radius_step_to: 0.015}
+  controller:
+    period: 0.2
+    allocator: continuous
+    radius: 0.02
+    conductivity: 5.8e7
+    adaptive: {method: gauss_newton, loss: acceleration, window: 25, estimate_conductivity: false}
+  duration: 600.0

@@ -4,7 +4,8 @@
 (sim or hardware) only through the contract ports of drake_eddy.stations.contract:
 
 - input ``marker.measurement`` (9) with the ideal sensor, or ``camera.rgb_image`` (ImageRgba8U) with
-  the rendered (or real) camera, which then goes through the ArucoEstimator first;
+  the rendered (or real) camera, which then goes through the ArucoEstimator first; and, with
+  adaptive estimation, ``coils.dipoles`` (5N), the realised dipoles;
 - output ``coils.dipole_commands`` (5N), for the station's input of the same name;
 - outputs for logs: ``estimated_state`` (6), ``staleness`` (1), ``reference`` (6),
   ``desired_wrench`` (6), ``allocation_info`` (4) and ``object_parameters`` (2, the belief).
@@ -19,6 +20,8 @@ from drake_eddy.control.allocation import PLANAR_WEIGHTS
 from drake_eddy.physics.bodies import PAPER_OBJECTS
 from drake_eddy.stations import contract
 from drake_eddy.stations.raft_plant import marker_height, object_height, object_offset_in_marker
+from drake_eddy.control.adaptive import Bounds, MassModel
+from drake_eddy.systems.adaptive_estimator import AdaptiveEstimator
 from drake_eddy.systems.allocator import Allocator
 from drake_eddy.systems.aruco_estimator import ArucoEstimator
 from drake_eddy.systems.pose_smoother import PoseSmoother
@@ -51,6 +54,16 @@ def make_aruco_estimator(camera_config, planar=True):
                           image_size=(camera_config.width, camera_config.height),
                           plane_z=marker_height() if planar else None)
 
+
+
+def adaptive_weights(sensor_config, baseline):
+    """Loss weights for the window accelerations [yaw, x, y]: their inverse noise variances. A second
+    difference of poses with raw noise sigma over a half-window ``baseline`` h has noise
+    sqrt(6) sigma / h^2 (the smoothed poses are quieter, so this is conservative)."""
+    position = max(sensor_config.position_noise_m, 1e-6)
+    rotation = max(sensor_config.rotation_noise_rad, 1e-5)
+    scale = np.sqrt(6.0) / baseline**2
+    return 1.0 / (scale * np.array([rotation, position, position])) ** 2
 
 
 def controller_belief(scenario):
@@ -94,13 +107,27 @@ def MakeControlStack(scenario):
     else:
         builder.ExportInput(smoother.GetInputPort("measurement"), contract.MARKER_MEASUREMENT)
     radius, conductivity, density = controller_belief(scenario)
-    belief = builder.AddNamedSystem("object_belief", ConstantVectorSource([radius, conductivity]))
-    trajectory = make_trajectory(scenario.trajectory)
-    controller = builder.AddNamedSystem("wrench_controller", WrenchController(
-        trajectory, config.period, density, config.position_bandwidth, config.yaw_bandwidth, config.damping_ratio))
     rig = scenario.rig
     coil_positions = np.array([c.position for c in rig.coils], dtype=float)
     object_z = object_height(scenario.object.shape)
+    if config.adaptive is None:
+        belief = builder.AddNamedSystem("object_belief", ConstantVectorSource([radius, conductivity]))
+    else:
+        a = config.adaptive
+        d = scenario.drag
+        drag = (d.linear, d.quadratic, d.angular_linear, d.angular_quadratic) if a.model_drag else None
+        belief = builder.AddNamedSystem("adaptive_estimator", AdaptiveEstimator(
+            coil_positions, MassModel.planar(density), Bounds(tuple(a.radius_bounds), tuple(a.conductivity_bounds)),
+            (radius, conductivity), config.period, object_z, record_period=rig.coil_period, window=a.window,
+            baseline=a.baseline, stride=a.stride, method=a.method, loss=a.loss,
+            weights=adaptive_weights(sensor, a.baseline), drag=drag, max_staleness=config.max_staleness,
+            estimate_conductivity=a.estimate_conductivity, max_radius_std=a.max_radius_std))
+        builder.Connect(smoother.GetOutputPort("estimated_state"), belief.GetInputPort("estimated_state"))
+        builder.Connect(smoother.GetOutputPort("staleness"), belief.GetInputPort("staleness"))
+        builder.ExportInput(belief.GetInputPort("dipoles"), contract.DIPOLES)
+    trajectory = make_trajectory(scenario.trajectory)
+    controller = builder.AddNamedSystem("wrench_controller", WrenchController(
+        trajectory, config.period, density, config.position_bandwidth, config.yaw_bandwidth, config.damping_ratio))
     allocator = builder.AddNamedSystem("allocator", Allocator(
         coil_positions, rig.freq_hz, rig.m_max, allocation_weights(config), object_z, config.period,
         method=config.allocator, max_staleness=config.max_staleness, offset=0.5 * config.period))

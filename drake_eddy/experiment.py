@@ -22,7 +22,8 @@ from drake_eddy.control.trajectories import wrap_angle
 from drake_eddy.control_stack import MakeControlStack, make_trajectory
 from drake_eddy.scenario import ScenarioError, dump_scenario
 from drake_eddy.stations import contract
-from drake_eddy.stations.sim_station import MakeSimStation, set_initial_velocity
+from drake_eddy.physics.bodies import PAPER_OBJECTS
+from drake_eddy.stations.sim_station import MakeSimStation, get_plant, object_parameters, set_initial_velocity
 from drake_eddy.stations.raft_plant import object_offset_in_marker
 from drake_eddy.systems.coil_array import COMMAND_SIZE
 from drake_eddy.systems.marker_sensor import measurement_pose
@@ -59,6 +60,8 @@ def build_experiment(scenario, meshcat=None):
         stack = builder.AddSystem(MakeControlStack(scenario))
         sensed = contract.MARKER_MEASUREMENT if scenario.sensor.kind == "ideal" else contract.CAMERA_IMAGE
         builder.Connect(station.GetOutputPort(sensed), stack.GetInputPort(sensed))
+        if stack.HasInputPort(contract.DIPOLES):  # the adaptive estimator reads the realised dipoles
+            builder.Connect(station.GetOutputPort(contract.DIPOLES), stack.GetInputPort(contract.DIPOLES))
         builder.Connect(stack.GetOutputPort(contract.DIPOLE_COMMANDS), commands)
     elif scenario.open_loop is not None:
         source = builder.AddNamedSystem("open_loop", ConstantVectorSource(open_loop_commands(scenario)))
@@ -131,6 +134,10 @@ def run_experiment(scenario, out_dir, meshcat=None, progress=True):
         meshcat.StartRecording(set_visualizations_while_recording=False)
     simulator.Initialize()
     wall_start = time.perf_counter()
+    step_time = scenario.object.radius_step_time
+    if step_time is not None and step_time < scenario.duration:
+        simulator.AdvanceTo(step_time)
+        set_true_radius(station, simulator.get_mutable_context(), scenario, scenario.object.radius_step_to)
     simulator.AdvanceTo(scenario.duration)
     wall = time.perf_counter() - wall_start
     if progress:
@@ -170,6 +177,49 @@ def tracking_errors(scenario, data):
     return t, position, heading, reference.position
 
 
+def set_true_radius(station, root_context, scenario, radius):
+    """Changes the simulated object to a sphere of ``radius`` [m] of its material: the wrench model's
+    radius and the object body's mass and inertia (the visual geometry stays)."""
+    from pydrake.multibody.tree import SpatialInertia, UnitInertia
+
+    wrench = station.GetSubsystemByName("eddy_current_wrench")
+    _, conductivity = wrench.get_object_parameters(wrench.GetMyContextFromRoot(root_context))
+    wrench.set_object_parameters(wrench.GetMyMutableContextFromRoot(root_context), radius, conductivity)
+    plant = get_plant(station)
+    body = plant.GetBodyByName(scenario.object.shape)
+    mass = 4.0 / 3.0 * np.pi * radius**3 * PAPER_OBJECTS[scenario.object.shape].material.density
+    body.SetSpatialInertiaInBodyFrame(plant.GetMyMutableContextFromRoot(root_context),
+                                      SpatialInertia(mass, np.zeros(3), UnitInertia.SolidSphere(radius)))
+
+
+def true_radius(scenario, t):
+    """The simulated object's wrench-model radius [m] at times ``t``."""
+    radius, _ = object_parameters(scenario)
+    t = np.asarray(t, dtype=float)
+    if scenario.object.radius_step_time is None:
+        return np.full(t.shape, radius)
+    return np.where(t >= scenario.object.radius_step_time, scenario.object.radius_step_to, radius)
+
+
+def estimate_summary(scenario, data):
+    """Final estimate, truth, the time the radius estimate first comes within 2% of the truth and the
+    time after which it stays there (both from the last radius step, if any; None: never)."""
+    t, estimate = data["object_parameters_t"], data["object_parameters"]
+    truth = true_radius(scenario, t)
+    start = scenario.object.radius_step_time or 0.0
+    inside = np.abs(estimate[:, 0] - truth) <= 0.02 * truth
+    after = t >= start
+    settled = None
+    if inside[-1] and np.any(after):
+        outside = np.flatnonzero(after & ~inside)
+        settled = float(t[outside[-1] + 1] - start) if len(outside) else float(t[after][0] - start)
+    first = np.flatnonzero(after & inside)
+    return {"radius_final_m": float(estimate[-1, 0]), "radius_true_m": float(truth[-1]),
+            "time_to_2pct_s": settled, "time_to_2pct_first_s": float(t[first[0]] - start) if len(first) else None,
+            "conductivity_final": float(estimate[-1, 1]),
+            "conductivity_true": float(object_parameters(scenario)[1])}
+
+
 def summarize(scenario, data, wall_time_s):
     valid = data["marker_pose"][:, 0] > 0  # the noise-free marker pose, valid from its first frame
     pose = data["marker_pose"][valid]
@@ -203,6 +253,8 @@ def summarize(scenario, data, wall_time_s):
             "heading_error_mean_rad": float(np.mean(heading)),
             "heading_error_max_rad": float(np.max(heading)),
         }
+        if scenario.controller.adaptive is not None:
+            summary["estimate"] = estimate_summary(scenario, data)
         summary["allocator"] = {
             "method": scenario.controller.allocator,
             "solve_time_median_s": float(np.median(info[solved, 3])) if np.any(solved) else None,
@@ -267,3 +319,19 @@ def plot_run(scenario, data, out):
         ax.grid(True, alpha=0.3)
     fig.savefig(out / "timeseries.png", dpi=120)
     plt.close(fig)
+    if scenario.controller is not None and scenario.controller.adaptive is not None:
+        t_e, estimate = data["object_parameters_t"], data["object_parameters"]
+        fig, (ax_r, ax_s) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
+        ax_r.plot(t_e, estimate[:, 0] * 1e3, label="estimate")
+        ax_r.plot(t_e, true_radius(scenario, t_e) * 1e3, "--", color="0.3", label="truth")
+        ax_r.set_ylabel("radius [mm]")
+        ax_r.legend()
+        ax_s.plot(t_e, estimate[:, 1] / 1e7, label="estimate")
+        ax_s.axhline(object_parameters(scenario)[1] / 1e7, ls="--", color="0.3", label="truth")
+        ax_s.set_ylabel("conductivity [1e7 S/m]")
+        ax_s.set_xlabel("time [s]")
+        ax_s.legend()
+        for ax in (ax_r, ax_s):
+            ax.grid(True, alpha=0.3)
+        fig.savefig(out / "estimate.png", dpi=120)
+        plt.close(fig)

@@ -9,6 +9,7 @@ angles in degrees where the field name says ``deg``.
 
 import dataclasses
 import math
+import re
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -63,11 +64,15 @@ class ObjectConfig:
     aluminium_sphere, aluminium_cylinder, copper_cuboid). ``radius`` [m] and ``conductivity`` [S/m]
     are the truth wrench model's sphere parameters; by default the object's own radius (for a
     nonsphere: the radius of the sphere of equal volume) and its material's conductivity. ``model`` is
-    the simulator's wrench model: "truth" or "continuous"."""
+    the simulator's wrench model: "truth" or "continuous". ``radius_step_time`` [s] and
+    ``radius_step_to`` [m]: the true radius changes abruptly then (the wrench model's radius and the
+    object body's mass and inertia, a sphere of the material; the paper's design study)."""
     shape: str = "copper_sphere"
     radius: Optional[float] = None
     conductivity: Optional[float] = None
     model: str = "truth"
+    radius_step_time: Optional[float] = None
+    radius_step_to: Optional[float] = None
 
 
 @dataclass
@@ -141,6 +146,28 @@ class TrajectoryConfig:
 
 
 @dataclass
+class AdaptiveConfig:
+    """Online estimation of the object's radius and conductivity (drake_eddy.systems.adaptive_estimator):
+    ``method`` "gauss_newton", "gradient" (projected gradient with backtracking, the paper's) or
+    "momentum"; ``loss`` "acceleration" or "force"; the most recent ``window`` samples, each a time
+    window of 2 ``baseline`` s, ``stride`` s apart; box bounds [m] and [S/m]; ``estimate_conductivity``
+    false holds sigma at the controller's belief; ``model_drag``: the estimator knows the water drag
+    (the scenario's drag coefficients, as calibrated on the rig); ``max_radius_std`` [m]: a step is
+    taken only when the window determines the radius at least this well. The estimate starts from
+    ``controller.radius`` / ``controller.conductivity``."""
+    method: str = "gauss_newton"
+    loss: str = "acceleration"
+    window: int = 25
+    baseline: float = 5.0
+    stride: float = 2.0
+    model_drag: bool = True
+    max_radius_std: float = 1.0e-3
+    radius_bounds: List[float] = field(default_factory=lambda: [0.005, 0.06])
+    conductivity_bounds: List[float] = field(default_factory=lambda: [1.0e7, 7.0e7])
+    estimate_conductivity: bool = True
+
+
+@dataclass
 class ControllerConfig:
     """The control stack: discrete ``period`` [s]; ``allocator`` "continuous" (the paper's) or "canonical"
     (the three-mode baseline of Pham et al.); PD gains from natural frequencies [rad/s] and a damping
@@ -158,6 +185,7 @@ class ControllerConfig:
     radius: Optional[float] = None
     conductivity: Optional[float] = None
     density: Optional[float] = None
+    adaptive: Optional[AdaptiveConfig] = None
 
 
 @dataclass
@@ -193,6 +221,15 @@ def _untagged(loader, suffix, node):
 
 
 _TagTolerantLoader.add_multi_constructor("!", _untagged)
+# YAML 1.2 floats (as Drake reads them): PyYAML's YAML 1.1 resolver takes 5.8e7 for a string.
+_TagTolerantLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                   |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                   |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                   |[-+]?\.(?:inf|Inf|INF)
+                   |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
 
 
 def read_yaml(text):
@@ -293,6 +330,23 @@ def _validate(scenario, where):
             value = getattr(scenario.controller, key)
             if value is not None and not (math.isfinite(value) and value > 0):
                 problems.append(f"controller.{key}: must be finite and > 0, got {value!r}")
+    if scenario.controller is not None and scenario.controller.adaptive is not None:
+        a = scenario.controller.adaptive
+        if a.method not in ("gauss_newton", "gradient", "momentum"):
+            problems.append(f"controller.adaptive.method: {a.method!r} is not gauss_newton, gradient or momentum")
+        if a.loss not in ("acceleration", "force"):
+            problems.append(f"controller.adaptive.loss: {a.loss!r} is not 'acceleration' or 'force'")
+        for key in ("radius_bounds", "conductivity_bounds"):
+            pair = getattr(a, key)
+            if len(pair) != 2 or not (0 < pair[0] <= pair[1]):
+                problems.append(f"controller.adaptive.{key}: needs [low, high] with 0 < low <= high, got {pair!r}")
+        if a.window < 1:
+            problems.append(f"controller.adaptive.window: must be >= 1, got {a.window!r}")
+        for key in ("baseline", "stride"):
+            if not (math.isfinite(getattr(a, key)) and getattr(a, key) > 0):
+                problems.append(f"controller.adaptive.{key}: must be finite and > 0, got {getattr(a, key)!r}")
+    if (scenario.object.radius_step_time is None) != (scenario.object.radius_step_to is None):
+        problems.append("object.radius_step_time and object.radius_step_to: give both or neither")
     if scenario.trajectory is not None:
         if scenario.trajectory.kind not in ("square", "block_u", "hold"):
             problems.append(f"trajectory.kind: {scenario.trajectory.kind!r} is not 'square', 'block_u' or 'hold'")

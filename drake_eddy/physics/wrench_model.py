@@ -64,6 +64,24 @@ def polarizability_of_x(x):
     return np.where(small, series, closed)
 
 
+def polarizability_derivative_of_x(x):
+    """d beta / d X (complex, same shape) for X >= 0: with z = kr, z^2 = i X,
+    d beta/dz = -1/2 [6/z^3 - 3 (z csc^2 z + cot z)/z^2] and dz/dX = i/(2 z); below X = 0.01 the
+    derivative of the Taylor series, i (1/30 + 2 z/315 + 3 z^2/3150 + 4 z^3/31185) with z = i X."""
+    x = check_nonnegative("X", x)
+    small = x < _SERIES_BELOW_X
+    z2 = 1j * np.where(small, 1.0, x)
+    kr = np.sqrt(z2)
+    e = np.exp(2j * kr)
+    cot = 1j * (e + 1.0) / (e - 1.0)
+    csc2 = 1.0 + cot**2
+    dbeta_dz = -0.5 * (6.0 / kr**3 - 3.0 * (kr * csc2 + cot) / z2)
+    closed = dbeta_dz * 1j / (2.0 * kr)
+    zs = 1j * x
+    series = 1j * (1.0 / 30.0 + 2.0 * zs / 315.0 + 3.0 * zs**2 / 3150.0 + 4.0 * zs**3 / 31185.0)
+    return np.where(small, series, closed)
+
+
 def polarizability(freq_hz, radius, conductivity):
     """Complex polarizability beta(X) of a conducting sphere (physics.md section 2)."""
     return polarizability_of_x(dimensionless_frequency(freq_hz, radius, conductivity))
@@ -93,12 +111,19 @@ def canonical_values(rho, dipole_strength, freq_hz, radius, conductivity):
     f_rho_0 = -(3 beta'/(8 pi)) 2 F0, f_rho_90 = -(3 beta'/(8 pi)) 5 F0, f_phi_90 = (9 beta''/(8 pi)) F0,
     tau_rho_0 = (beta''/(4 pi)) T0, tau_theta_90 = (beta''/(2 pi)) T0.
     """
+    r = check_nonnegative("radius", radius)
+    return canonical_values_from_beta(rho, dipole_strength, r, polarizability(freq_hz, r, conductivity))
+
+
+def canonical_values_from_beta(rho, dipole_strength, radius, beta):
+    """The canonical values for a given polarizability ``beta`` (complex): every one is linear in beta'
+    or beta'' and scales with r^3, which the adaptive estimator's derivatives in (r, sigma) use."""
     rho = check_nonnegative("rho", rho)
     if np.any(rho == 0):
         raise ValueError("rho must be > 0 (the sphere cannot sit at the dipole)")
     m = check_nonnegative("dipole_strength", dipole_strength)
-    r = check_nonnegative("radius", radius)
-    beta = polarizability(freq_hz, r, conductivity)
+    r = np.asarray(radius, dtype=float)
+    beta = np.asarray(beta, dtype=complex)
     t0 = MU0 * m**2 * r**3 / rho**6
     f0 = t0 / rho
     repulsion = -3.0 * beta.real / (8.0 * np.pi) * f0

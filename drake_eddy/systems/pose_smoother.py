@@ -21,9 +21,10 @@ class PoseSmoother(LeafSystem):
     filter only predicts and its covariance grows. A frame whose innovation's squared Mahalanobis
     distance exceeds ``gate`` is an outlier and skipped too, unless no frame was fused for
     ``reacquire_after`` s, when the next frame re-initialises the pose (yaw kept unwrapped).
-    Output ports (state, no direct feedthrough): ``estimated_state`` (6) [x, y, yaw, vx, vy, yaw_rate],
-    yaw unwrapped (continuous across +-pi); ``staleness`` (1), the time [s] since the last valid
-    frame's capture (1e9 before the first).
+    Output ports (computed from the state and the time only, so no direct feedthrough):
+    ``estimated_state`` (6) [x, y, yaw, vx, vy, yaw_rate], the last update's estimate predicted to the
+    current time at constant velocity, yaw unwrapped (continuous across +-pi); ``staleness`` (1), the
+    time [s] since the last valid frame's capture (1e9 before the first).
 
     Model: white-noise acceleration of spectral density ``acceleration_noise`` [m^2 s^-3] (and
     ``yaw_acceleration_noise`` [rad^2 s^-3]); measurement noise ``position_noise_m`` [m] and
@@ -49,9 +50,10 @@ class PoseSmoother(LeafSystem):
         self._covariance = self.DeclareDiscreteState(np.eye(STATE_SIZE).reshape(-1))
         # [time of the last update, capture time of the last valid frame (-inf: none)]
         self._times = self.DeclareDiscreteState(np.array([0.0, -np.inf]))
-        self._staleness = self.DeclareDiscreteState(np.array([NEVER]))
-        self.DeclareStateOutputPort("estimated_state", self._estimate)
-        self.DeclareStateOutputPort("staleness", self._staleness)
+        self.DeclareVectorOutputPort("estimated_state", STATE_SIZE, self._calc_estimate,
+                                     prerequisites_of_calc={self.time_ticket(), self.xd_ticket()})
+        self.DeclareVectorOutputPort("staleness", 1, self._calc_staleness,
+                                     prerequisites_of_calc={self.time_ticket(), self.xd_ticket()})
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     def _update(self, context, discrete_state):
@@ -95,5 +97,15 @@ class PoseSmoother(LeafSystem):
         discrete_state.get_mutable_vector(self._estimate).set_value(x)
         discrete_state.get_mutable_vector(self._covariance).set_value(P.reshape(-1))
         discrete_state.get_mutable_vector(self._times).set_value([t, t_valid])
-        staleness = t - t_valid if np.isfinite(t_valid) else NEVER
-        discrete_state.get_mutable_vector(self._staleness).set_value([staleness])
+
+    def _calc_estimate(self, context, output):
+        # The last update's estimate, predicted to the current time (constant velocity).
+        x = context.get_discrete_state(self._estimate).get_value().copy()
+        t_update, t_valid = context.get_discrete_state(self._times).get_value()
+        if np.isfinite(t_valid):
+            x[:3] += x[3:] * max(context.get_time() - t_update, 0.0)
+        output.SetFromVector(x)
+
+    def _calc_staleness(self, context, output):
+        _, t_valid = context.get_discrete_state(self._times).get_value()
+        output.SetFromVector([context.get_time() - t_valid if np.isfinite(t_valid) else NEVER])

@@ -1,0 +1,277 @@
+"""Adaptive estimation of the object's radius and conductivity (physics.md section 8), pure numpy.
+
+Parameters lambda = (r [m], sigma [S/m]). A batch of K samples holds, per control step k: the object
+centre p[k] (world, (K, 3)), the measured generalized velocity before and after the step v0, v1
+(K, nc), the step ``dt`` (K,) and the command that acted over it: the coil's dipole position (K, 3),
+strength M (K,), unit axis (K, 3) and frequency (K,). The model is the controller's belief: the
+continuous wrench model with lambda, and the mass matrix M(lambda) of a ``MassModel``.
+
+    acceleration loss  L_a(lambda) = mean_k || (v1 - v0)/dt - M(lambda)^-1 w(p, lambda, eta) ||_Q^2
+    force loss         L_f(lambda) = mean_k || M(lambda) (v1 - v0)/dt - w(p, lambda, eta) ||_Q^2
+
+Structure: every continuous-model wrench is r^3 (beta'(X) A + beta''(X) B), with A and B fixed by the
+geometry and the command (``wrench_basis``) and X = 2 pi f mu0 sigma r^2, so the residuals and their
+derivatives in (r, sigma) are closed form (``residuals``). Optimisers: projected gradient with
+backtracking (the paper's), heavy-ball momentum, Gauss-Newton; box bounds by projection; and a batch
+identification with scipy's bounded least squares.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_eddy.physics.bodies import RAFT
+from drake_eddy.physics.dipole import MU0
+from drake_eddy.physics.wrench_model import (
+    canonical_values_from_beta,
+    continuous_wrench_from_canonical,
+    polarizability_derivative_of_x,
+    polarizability_of_x,
+)
+
+
+@dataclass(frozen=True)
+class MassModel:
+    """The believed mass matrix, diagonal in the selected generalized coordinates.
+
+    ``kind`` "planar": the raft (mass ``raft_mass`` [kg], yaw inertia ``raft_yaw_inertia`` [kg m^2])
+    carrying a solid sphere of radius r and ``density`` [kg/m^3] on its axis; generalized velocity
+    [yaw rate, vx, vy] and wrench components [tau_z, f_x, f_y] (indices 2, 3, 4 of [tau; f]).
+    ``kind`` "sphere": the free sphere alone (the microgravity study), velocity [w; v] and the full
+    wrench; mass and inertia both vanish with r.
+    """
+    kind: str
+    density: float
+    raft_mass: float = 0.0
+    raft_yaw_inertia: float = 0.0
+
+    @staticmethod
+    def planar(density, raft=RAFT):
+        properties = raft.properties()
+        return MassModel("planar", float(density), properties.mass, float(properties.inertia[2, 2]))
+
+    @staticmethod
+    def sphere(density):
+        return MassModel("sphere", float(density))
+
+    @property
+    def components(self):
+        """Indices into [tau; f] of the modelled wrench components."""
+        return np.array([2, 3, 4]) if self.kind == "planar" else np.arange(6)
+
+    def diagonal(self, radius):
+        """(diag M (nc,), d diag M / d r (nc,))."""
+        m = 4.0 / 3.0 * np.pi * radius**3 * self.density
+        dm = 4.0 * np.pi * radius**2 * self.density
+        inertia = 0.4 * m * radius**2
+        d_inertia = 0.4 * (dm * radius**2 + 2.0 * m * radius)
+        if self.kind == "planar":
+            return (np.array([self.raft_yaw_inertia + inertia, self.raft_mass + m, self.raft_mass + m]),
+                    np.array([d_inertia, dm, dm]))
+        return np.array([inertia] * 3 + [m] * 3), np.array([d_inertia] * 3 + [dm] * 3)
+
+
+@dataclass(frozen=True)
+class Samples:
+    """A batch of K samples (see the module docstring); arrays with leading dimension K."""
+    p: np.ndarray
+    v0: np.ndarray
+    v1: np.ndarray
+    dt: np.ndarray
+    coil: np.ndarray
+    strength: np.ndarray
+    axis: np.ndarray
+    freq_hz: np.ndarray
+
+    def __len__(self):
+        return len(self.dt)
+
+    @property
+    def acceleration(self):
+        return (self.v1 - self.v0) / self.dt[:, None]
+
+
+def wrench_basis(samples):
+    """(A, B) (K, 6) with the continuous-model wrench = r^3 (beta' A + beta'' B) for every sample."""
+    offset = samples.p - samples.coil
+    rho = np.linalg.norm(offset, axis=1)
+    n = offset / rho[:, None]
+    axis = samples.axis / np.linalg.norm(samples.axis, axis=1, keepdims=True)
+    a = continuous_wrench_from_canonical(n, axis, canonical_values_from_beta(rho, samples.strength, 1.0, 1.0))
+    b = continuous_wrench_from_canonical(n, axis, canonical_values_from_beta(rho, samples.strength, 1.0, 1.0j))
+    return a, b
+
+
+def model_wrench(samples, radius, conductivity, basis=None):
+    """The continuous-model wrench [tau; f] (K, 6) of every sample for lambda = (radius, conductivity)."""
+    a, b = wrench_basis(samples) if basis is None else basis
+    beta = polarizability_of_x(2.0 * np.pi * samples.freq_hz * MU0 * conductivity * radius**2)
+    return radius**3 * (beta.real[:, None] * a + beta.imag[:, None] * b)
+
+
+@dataclass(frozen=True)
+class WindowSamples:
+    """Samples over time windows, as the online estimator forms them: per sample the measured
+    ``acceleration`` (K, nc) (a kernel-weighted average, see AdaptiveEstimator), the rotation
+    ``freq_hz`` (K,), the equally weighted wrench basis ``basis`` = (A, B) (K, 6) and a ``known``
+    wrench (K, 6) not scaled by the parameters (the rig's water drag)."""
+    acceleration: np.ndarray
+    freq_hz: np.ndarray
+    basis: tuple
+    known: np.ndarray
+
+    def __len__(self):
+        return len(self.freq_hz)
+
+
+def residuals(samples, params, mass_model, loss="acceleration", basis=None):
+    """(e (K, nc), de/dr (K, nc), de/dsigma (K, nc)) of the ``loss`` ("acceleration" or "force").
+    For WindowSamples, their basis and known wrench are used (``basis`` is then ignored)."""
+    radius, conductivity = params
+    known = 0.0
+    if isinstance(samples, WindowSamples):
+        basis, known = samples.basis, samples.known[:, mass_model.components]
+    a, b = wrench_basis(samples) if basis is None else basis
+    sel = mass_model.components
+    a, b = a[:, sel], b[:, sel]
+    x = 2.0 * np.pi * samples.freq_hz * MU0 * conductivity * radius**2
+    beta = polarizability_of_x(x)
+    dbeta = polarizability_derivative_of_x(x)
+    w = radius**3 * (beta.real[:, None] * a + beta.imag[:, None] * b)
+    dw_dx = radius**3 * (dbeta.real[:, None] * a + dbeta.imag[:, None] * b)
+    dw_dr = 3.0 * w / radius + dw_dx * (2.0 * x / radius)[:, None]
+    dw_ds = dw_dx * (x / conductivity)[:, None] if conductivity > 0 else dw_dx * 0.0
+    mass, dmass = mass_model.diagonal(radius)
+    acceleration = samples.acceleration
+    total = w + known
+    if loss == "acceleration":
+        e = acceleration - total / mass
+        return e, -dw_dr / mass + total * dmass / mass**2, -dw_ds / mass
+    if loss == "force":
+        return mass * acceleration - total, dmass * acceleration - dw_dr, -dw_ds
+    raise ValueError(f"loss must be 'acceleration' or 'force', got {loss!r}")
+
+
+def loss_and_gradient(samples, params, mass_model, weights=None, loss="acceleration", basis=None):
+    """(L, dL/d(r, sigma) (2,)) with L = mean_k sum_j q_j e_kj^2 and q = ``weights`` (nc,) (default 1)."""
+    e, de_dr, de_ds = residuals(samples, params, mass_model, loss, basis)
+    q = np.ones(e.shape[1]) if weights is None else np.asarray(weights, dtype=float)
+    value = float(np.mean(np.sum(q * e * e, axis=1)))
+    grad = np.array([np.mean(np.sum(2 * q * e * de_dr, axis=1)), np.mean(np.sum(2 * q * e * de_ds, axis=1))])
+    return value, grad
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Box bounds on lambda: radius [m] and conductivity [S/m]; also the optimisers' scale."""
+    radius: tuple = (0.005, 0.06)
+    conductivity: tuple = (1.0e7, 7.0e7)
+
+    @property
+    def low(self):
+        return np.array([self.radius[0], self.conductivity[0]])
+
+    @property
+    def high(self):
+        return np.array([self.radius[1], self.conductivity[1]])
+
+    def project(self, params):
+        return np.clip(np.nan_to_num(params, nan=0.0), self.low, self.high)
+
+
+def _basis(samples):
+    return samples.basis if isinstance(samples, WindowSamples) else wrench_basis(samples)
+
+
+def projected_gradient_step(samples, params, mass_model, bounds, weights=None, loss="acceleration",
+                            initial_step=1.0, max_halvings=30, velocity=None, momentum=0.0):
+    """One projected (optionally heavy-ball) gradient step with Armijo backtracking, in coordinates
+    scaled by the bounds' upper values. Returns (new params, new velocity, loss before, accepted)."""
+    basis = _basis(samples)
+    scale = bounds.high
+    value, grad = loss_and_gradient(samples, params, mass_model, weights, loss, basis)
+    g = grad * scale  # gradient in scaled coordinates
+    if not np.all(np.isfinite(g)) or not np.any(g):
+        return np.asarray(params, float), np.zeros(2), value, False
+    u = np.asarray(params, dtype=float) / scale
+    v = np.zeros(2) if velocity is None else np.asarray(velocity, dtype=float)
+    direction = momentum * v - g
+    if direction @ g >= 0:  # momentum pointing uphill: fall back to plain gradient
+        direction = -g
+    # A first step length that moves u by about 10% of the box, then halvings.
+    step = initial_step * 0.1 / max(np.linalg.norm(direction), 1e-300)
+    for _ in range(max_halvings):
+        trial = bounds.project((u + step * direction) * scale)
+        moved = trial / scale - u
+        trial_value, _ = loss_and_gradient(samples, trial, mass_model, weights, loss, basis)
+        if trial_value <= value + 1e-4 * (g @ moved) and np.any(moved):
+            return trial, moved, value, True
+        step *= 0.5
+    return np.asarray(params, float), np.zeros(2), value, False
+
+
+def gauss_newton_step(samples, params, mass_model, bounds, weights=None, loss="acceleration", damping=1e-9,
+                      max_halvings=30, max_radius_std=None, max_relative_step=None):
+    """One projected Gauss-Newton step with backtracking (scaled coordinates). Returns (params, accepted).
+
+    With ``weights`` the inverse noise variances of the residuals, (J^T W J)^-1 is the estimate's
+    covariance: ``max_radius_std`` [m] skips the step when the radius it would give is less certain
+    than that (too little excitation in the window). ``max_relative_step`` caps each parameter's
+    change per step at that fraction of its current value (a trust region against noisy windows)."""
+    basis = _basis(samples)
+    scale = bounds.high
+    e, de_dr, de_ds = residuals(samples, params, mass_model, loss, basis)
+    q = np.ones(e.shape[1]) if weights is None else np.asarray(weights, dtype=float)
+    sq = np.sqrt(q)
+    r = (sq * e).ravel()
+    J = np.stack([(sq * de_dr).ravel() * scale[0], (sq * de_ds).ravel() * scale[1]], axis=1)
+    JtJ = J.T @ J
+    regularized = JtJ + damping * np.trace(JtJ) * np.eye(2) + 1e-300 * np.eye(2)
+    fixed = bounds.low >= bounds.high  # parameters held by the bounds carry no uncertainty
+    if max_radius_std is not None:
+        free = ~fixed
+        information = JtJ[np.ix_(free, free)]
+        if not np.all(np.isfinite(information)) or abs(np.linalg.det(information)) == 0:
+            return np.asarray(params, float), False
+        radius_std = np.sqrt(np.linalg.inv(information)[0, 0]) * scale[0]
+        if radius_std > max_radius_std:
+            return np.asarray(params, float), False
+    step = -np.linalg.solve(regularized, J.T @ r)
+    step[fixed] = 0.0
+    u = np.asarray(params, dtype=float) / scale
+    if max_relative_step is not None:
+        limit = max_relative_step * np.abs(u)
+        step *= min(1.0, float(np.min(np.where(step != 0, limit / np.maximum(np.abs(step), 1e-300), np.inf))))
+    value = float(r @ r)
+    t = 1.0
+    for _ in range(max_halvings):
+        trial = bounds.project((u + t * step) * scale)
+        trial_e, _, _ = residuals(samples, trial, mass_model, loss, basis)
+        if float(np.sum(q * trial_e**2)) <= value * (1 - 1e-6) + 0.0:
+            return trial, True
+        t *= 0.5
+    return np.asarray(params, float), False
+
+
+def identify_batch(samples, initial, mass_model, bounds, weights=None, loss="acceleration"):
+    """Batch identification (the paper's Eq. 20): argmin over the box of the summed loss, by scipy's
+    bounded trust-region least squares with the analytic Jacobian, from ``initial``. Returns params."""
+    from scipy.optimize import least_squares
+
+    basis = _basis(samples)
+    q = np.ones(len(mass_model.components)) if weights is None else np.asarray(weights, dtype=float)
+    sq = np.sqrt(q)
+    scale = bounds.high
+
+    def fun(u):
+        e, _, _ = residuals(samples, u * scale, mass_model, loss, basis)
+        return (sq * e).ravel()
+
+    def jac(u):
+        _, de_dr, de_ds = residuals(samples, u * scale, mass_model, loss, basis)
+        return np.stack([(sq * de_dr).ravel() * scale[0], (sq * de_ds).ravel() * scale[1]], axis=1)
+
+    u0 = bounds.project(initial) / scale
+    result = least_squares(fun, u0, jac=jac, bounds=(bounds.low / scale, bounds.high / scale), x_scale="jac",
+                           xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    return bounds.project(result.x * scale)

@@ -1,0 +1,189 @@
+"""AdaptiveEstimator: online estimation of the object's radius and conductivity (the paper's Eq. 21)."""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from drake_eddy.control.adaptive import WindowSamples, gauss_newton_step, projected_gradient_step
+from drake_eddy.physics.wrench_model import canonical_values_from_beta, continuous_wrench_from_canonical
+from drake_eddy.systems.coil_array import COMMAND_SIZE
+from drake_eddy.systems.pose_smoother import STATE_SIZE
+from drake_eddy.systems.water_drag import drag_wrench
+
+METHODS = ("gauss_newton", "gradient", "momentum")
+# A record: [valid, t, x, y, yaw, A (6), B (6), D (6), f_hz]
+_T, _POSE, _A, _B, _D, _F = 1, slice(2, 5), slice(5, 11), slice(11, 17), slice(17, 23), 23
+_ROW = 24
+
+
+def window_kernel(times, start, middle, end):
+    """Weights (R-1,) of the intervals [times[j-1], times[j]] in the second difference
+    p(end) - 2 p(middle) + p(start) = sum_j weight_j a_j for piecewise-constant accelerations a_j
+    (a triangle kernel: s - start before the middle, end - s after it; intervals outside get 0)."""
+    a, b = times[:-1], times[1:]
+    left = np.clip(np.minimum(b, middle) - np.maximum(a, start), 0, None)
+    lo, hi = np.maximum(a, start), np.minimum(b, middle)
+    weight_left = np.where(left > 0, 0.5 * ((hi - start) ** 2 - (lo - start) ** 2), 0.0)
+    lo, hi = np.maximum(a, middle), np.minimum(b, end)
+    right = np.clip(hi - lo, 0, None)
+    weight_right = np.where(right > 0, 0.5 * ((end - lo) ** 2 - (end - hi) ** 2), 0.0)
+    return weight_left + weight_right
+
+
+class AdaptiveEstimator(LeafSystem):
+    """Estimates lambda = (radius, conductivity) online, one projected optimisation step per update.
+
+    Input ports: ``estimated_state`` (6) [x, y, yaw, vx, vy, yaw_rate] (PoseSmoother), ``dipoles`` (5N)
+    the realised dipoles (the station's ``coils.dipoles``), ``staleness`` (1) [s].
+    Output port ``object_parameters`` (2) [radius [m], conductivity [S/m]]: a discrete state (no direct
+    feedthrough), starting at ``initial`` and always within ``bounds`` (control.adaptive.Bounds).
+
+    Recording, every ``record_period`` s (the coil period, so that each recorded interval had one
+    dipole): the time, the planar pose, and for the dipole the coils held over the interval just ended
+    the continuous-model wrench basis (A, B) at that pose (wrench = r^3 (beta' A + beta'' B)), and the
+    known water drag at the measured velocity (``drag``: linear, quadratic, angular_linear,
+    angular_quadratic coefficients, or None). The records live in the Context, covering
+    ``(window - 1) stride + 2 baseline`` s.
+
+    Samples: ``window`` time windows, ``stride`` s apart, each of length 2 ``baseline`` s. A window's
+    measured acceleration is the second difference of the pose, (p(t2) - 2 p(t1) + p(t0)) / baseline^2
+    (yaw unwrapped), and its model the same kernel-weighted sum of the per-interval accelerations
+    M(lambda)^-1 (w(lambda) + drag), exact for piecewise-constant wrenches. This is the paper's
+    acceleration loss with a smoothing that a second difference of positions gives without the lag of
+    a velocity filter. A window is used when all its records are fresh (staleness <= ``max_staleness``),
+    one rotation frequency acted in it, and its dipoles were on for at least half its time.
+
+    Every ``period`` s, with at least ``min_samples`` windows, one step of ``method`` ("gauss_newton",
+    "gradient": projected gradient with backtracking, the paper's; "momentum") on ``loss``, each
+    parameter changing by at most ``max_relative_step`` of its value. ``weights`` are the inverse
+    noise variances of the window accelerations [yaw, x, y]; Gauss-Newton then skips windows whose
+    radius would be less certain than ``max_radius_std`` [m]. No excitation, a failed line search or a
+    non-finite result leave the estimate unchanged.
+    ``estimate_conductivity`` False holds sigma at its initial value.
+    """
+
+    def __init__(self, coil_positions, mass_model, bounds, initial, period, object_z, record_period=0.05,
+                 window=25, baseline=2.0, stride=1.0, method="gauss_newton", loss="acceleration", weights=None,
+                 drag=None, min_samples=5, max_staleness=0.5, estimate_conductivity=True, max_radius_std=None,
+                 max_relative_step=0.1):
+        super().__init__()
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        if loss not in ("acceleration", "force"):
+            raise ValueError(f"loss must be 'acceleration' or 'force', got {loss!r}")
+        if not (isinstance(window, int) and window >= 1):
+            raise ValueError(f"window must be an integer >= 1, got {window!r}")
+        for name, value in (("period", period), ("record_period", record_period), ("baseline", baseline),
+                            ("stride", stride)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        if mass_model.kind != "planar":
+            raise ValueError("AdaptiveEstimator supports the planar mass model (the water rig)")
+        self._coils = np.asarray(coil_positions, dtype=float).reshape(-1, 3)
+        self._mass_model, self._bounds = mass_model, bounds
+        self._method, self._loss = method, loss
+        self._weights = None if weights is None else np.asarray(weights, dtype=float)
+        self._object_z = float(object_z)
+        self._drag = drag
+        self._window, self._min_samples = window, int(min_samples)
+        self._record_period = float(record_period)
+        self._baseline_rows = max(1, int(round(baseline / record_period)))
+        self._stride_rows = max(1, int(round(stride / record_period)))
+        self._rows = (window - 1) * self._stride_rows + 2 * self._baseline_rows + 1
+        self._max_staleness = float(max_staleness)
+        self._estimate_conductivity = bool(estimate_conductivity)
+        self._max_radius_std, self._max_relative_step = max_radius_std, max_relative_step
+        self._state = self.DeclareVectorInputPort("estimated_state", STATE_SIZE)
+        self._dipoles = self.DeclareVectorInputPort("dipoles", COMMAND_SIZE * len(self._coils))
+        self._staleness = self.DeclareVectorInputPort("staleness", 1)
+        self._params = self.DeclareDiscreteState(bounds.project(np.asarray(initial, dtype=float)))
+        self._records = self.DeclareDiscreteState(np.zeros(self._rows * _ROW))
+        self._momentum = self.DeclareDiscreteState(np.zeros(2))
+        self.DeclareStateOutputPort("object_parameters", self._params)
+        self.DeclarePeriodicDiscreteUpdateEvent(record_period, 0.0, self._record)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._step)
+
+    def record_row(self, state, dipoles, staleness, t):
+        """One record (see the class docstring) for the estimate ``state``, the held ``dipoles`` (N, 5)."""
+        row = np.zeros(_ROW)
+        valid = np.all(np.isfinite(state)) and np.isfinite(staleness) and staleness <= self._max_staleness
+        row[0], row[_T] = float(valid), t
+        state = np.nan_to_num(state)
+        row[_POSE] = state[:3]
+        p = np.array([state[0], state[1], self._object_z])
+        active = np.all(np.isfinite(dipoles), axis=1) & (dipoles[:, 0] > 0) & (np.linalg.norm(
+            np.nan_to_num(dipoles[:, 1:4]), axis=1) > 0)
+        frequencies = set()
+        for k in np.flatnonzero(active):
+            offset = p - self._coils[k]
+            rho = np.linalg.norm(offset)
+            if rho == 0:
+                continue
+            n, axis = offset / rho, dipoles[k, 1:4] / np.linalg.norm(dipoles[k, 1:4])
+            for part, beta in ((_A, 1.0), (_B, 1.0j)):
+                row[part] += continuous_wrench_from_canonical(
+                    n, axis, canonical_values_from_beta(rho, dipoles[k, 0], 1.0, beta))
+            frequencies.add(float(dipoles[k, 4]))
+        row[_F] = frequencies.pop() if len(frequencies) == 1 else (np.nan if frequencies else 0.0)
+        if self._drag is not None:
+            row[_D] = drag_wrench(np.array([0, 0, state[5], state[3], state[4], 0]), *self._drag)
+        return row
+
+    def _record(self, context, discrete_state):
+        records = context.get_discrete_state(self._records).get_value().reshape(self._rows, _ROW)
+        row = self.record_row(self._state.Eval(context), self._dipoles.Eval(context).reshape(-1, COMMAND_SIZE),
+                              self._staleness.Eval(context)[0], context.get_time())
+        records = np.vstack([records[1:], row])
+        discrete_state.get_mutable_vector(self._records).set_value(records.reshape(-1))
+
+    def samples(self, records):
+        """The WindowSamples of ``records`` (R, row size), oldest first."""
+        b = self._baseline_rows
+        accelerations, freqs, a_sums, b_sums, d_sums = [], [], [], [], []
+        for i in range(self._window):
+            end = len(records) - 1 - i * self._stride_rows
+            start = end - 2 * b
+            if start < 0:
+                break
+            rows = records[start:end + 1]
+            if not np.all(rows[:, 0] > 0) or not np.all(np.diff(rows[:, _T]) > 0):
+                continue
+            active = np.any(rows[1:, _A] != 0, axis=1) | np.any(rows[1:, _B] != 0, axis=1)
+            f = rows[1:, _F][active]
+            if active.mean() < 0.5 or np.any(~np.isfinite(f)) or len(set(f)) != 1:
+                continue
+            t = rows[:, _T]
+            kernel = window_kernel(t, t[0], t[b], t[-1])
+            h2 = (0.5 * (t[-1] - t[0])) ** 2
+            pose = rows[:, _POSE]
+            second = pose[-1] - 2 * pose[b] + pose[0]  # [x, y, yaw]
+            accelerations.append(np.array([second[2], second[0], second[1]]) / h2)  # [yaw, x, y] order
+            freqs.append(f[0])
+            a_sums.append(kernel @ rows[1:, _A] / h2)
+            b_sums.append(kernel @ rows[1:, _B] / h2)
+            d_sums.append(kernel @ rows[1:, _D] / h2)
+        if not accelerations:
+            return None
+        return WindowSamples(acceleration=np.array(accelerations), freq_hz=np.array(freqs),
+                             basis=(np.array(a_sums), np.array(b_sums)), known=np.array(d_sums))
+
+    def _step(self, context, discrete_state):
+        params = context.get_discrete_state(self._params).get_value().copy()
+        records = context.get_discrete_state(self._records).get_value().reshape(self._rows, _ROW)
+        samples = self.samples(records[records[:, _T] > 0])
+        if samples is None or len(samples) < self._min_samples:
+            return
+        bounds = self._bounds
+        if not self._estimate_conductivity:
+            bounds = type(bounds)(radius=bounds.radius, conductivity=(params[1], params[1]))
+        velocity = context.get_discrete_state(self._momentum).get_value().copy()
+        if self._method == "gauss_newton":
+            new, _ = gauss_newton_step(samples, params, self._mass_model, bounds, self._weights, self._loss,
+                                       max_radius_std=self._max_radius_std, max_relative_step=self._max_relative_step)
+            velocity = np.zeros(2)
+        else:
+            momentum = 0.9 if self._method == "momentum" else 0.0
+            new, velocity, _, _ = projected_gradient_step(samples, params, self._mass_model, bounds, self._weights,
+                                                          self._loss, velocity=velocity, momentum=momentum)
+        if np.all(np.isfinite(new)):
+            discrete_state.get_mutable_vector(self._params).set_value(bounds.project(new))
+            discrete_state.get_mutable_vector(self._momentum).set_value(velocity)

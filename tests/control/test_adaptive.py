@@ -1,0 +1,153 @@
+"""Adaptive estimation: loss landscapes (the paper's Fig. 7), gradients, optimisers, bounds, bad data."""
+
+import numpy as np
+import pytest
+
+from drake_eddy.control.adaptive import (
+    Bounds,
+    MassModel,
+    Samples,
+    WindowSamples,
+    gauss_newton_step,
+    identify_batch,
+    loss_and_gradient,
+    model_wrench,
+    projected_gradient_step,
+    residuals,
+    wrench_basis,
+)
+from drake_eddy.physics.wrench_model import (
+    continuous_wrench,
+    induced_dipole_wrench,
+    polarizability_derivative_of_x,
+    polarizability_of_x,
+)
+
+COILS = np.array([[0.1, 0.1, -0.15], [-0.1, 0.1, -0.15], [-0.1, -0.1, -0.15], [0.1, -0.1, -0.15]])
+R0, SIGMA0, DENSITY = 0.02, 5.8e7, 8960.0
+
+
+def free_sphere_samples(count=200, noise=0.0, seed=0):
+    """Samples of a free copper sphere (the microgravity study): the truth model's accelerations."""
+    rng = np.random.default_rng(seed)
+    coil = COILS[rng.integers(4, size=count)]
+    p = np.column_stack([rng.uniform(-0.15, 0.15, count), rng.uniform(-0.1, 0.1, count), np.full(count, -0.03)])
+    axis, strength = rng.normal(size=(count, 3)), rng.uniform(10, 40, count)
+    freq, dt = np.full(count, 10.0), np.full(count, 0.2)
+    mass, _ = MassModel.sphere(DENSITY).diagonal(R0)
+    a = induced_dipole_wrench(p - coil, axis, strength, freq, R0, SIGMA0) / mass
+    v0 = rng.normal(scale=1e-3, size=(count, 6))
+    v1 = v0 + a * dt[:, None] + rng.normal(scale=noise, size=(count, 6)) * dt[:, None]
+    return Samples(p, v0, v1, dt, coil, strength, axis, freq)
+
+
+def test_polarizability_derivative_matches_finite_differences():
+    for x in (1e-3, 0.005, 0.02, 0.5, 1.83, 11.4, 100.0):
+        h = 1e-4 * x  # large enough that the closed form's rounding near X = 0.01 does not dominate
+        numeric = (polarizability_of_x(x + h) - polarizability_of_x(x - h)) / (2 * h)
+        assert polarizability_derivative_of_x(x) == pytest.approx(numeric, rel=1e-5)
+
+
+def test_wrench_basis_reproduces_the_continuous_model():
+    samples = free_sphere_samples(20)
+    expected = continuous_wrench(samples.p - samples.coil, samples.axis, samples.strength, samples.freq_hz, 0.017, 4e7)
+    np.testing.assert_allclose(model_wrench(samples, 0.017, 4e7), expected, rtol=1e-10, atol=1e-20)
+
+
+def test_loss_landscape_of_the_free_sphere():
+    """The paper's Fig. 7: over radius, the acceleration loss has a single minimum, at the true radius;
+    the force loss is smallest at the smallest radius (force and mass both vanish)."""
+    samples = free_sphere_samples(noise=2e-6)
+    model = MassModel.sphere(DENSITY)
+    radii = np.linspace(0.005, 0.06, 441)
+    acceleration = np.array([loss_and_gradient(samples, (r, SIGMA0), model, loss="acceleration")[0] for r in radii])
+    force = np.array([loss_and_gradient(samples, (r, SIGMA0), model, loss="force")[0] for r in radii])
+    minima = np.flatnonzero((acceleration[1:-1] < acceleration[:-2]) & (acceleration[1:-1] < acceleration[2:])) + 1
+    print(f"\nacceleration-loss minima at r = {radii[minima]}; force-loss minimum at r = {radii[np.argmin(force)]}")
+    assert len(minima) == 1
+    assert radii[minima[0]] == pytest.approx(R0, rel=0.02)
+    assert np.argmin(force) == 0
+
+
+@pytest.mark.parametrize("loss", ["acceleration", "force"])
+@pytest.mark.parametrize("kind", ["planar", "sphere"])
+def test_gradients_match_finite_differences(loss, kind):
+    samples = free_sphere_samples(30, noise=1e-6)
+    if kind == "planar":
+        samples = Samples(samples.p, samples.v0[:, [2, 3, 4]], samples.v1[:, [2, 3, 4]], samples.dt, samples.coil,
+                          samples.strength, samples.axis, samples.freq_hz)
+        model = MassModel.planar(DENSITY)
+    else:
+        model = MassModel.sphere(DENSITY)
+    for params in ((0.012, 3e7), (0.031, 6.5e7)):
+        _, grad = loss_and_gradient(samples, params, model, loss=loss)
+        steps = np.array([1e-7, 1e1])
+        for i in range(2):
+            up, down = np.array(params, float), np.array(params, float)
+            up[i] += steps[i]
+            down[i] -= steps[i]
+            numeric = (loss_and_gradient(samples, up, model, loss=loss)[0]
+                       - loss_and_gradient(samples, down, model, loss=loss)[0]) / (2 * steps[i])
+            assert grad[i] == pytest.approx(numeric, rel=1e-4, abs=1e-12 * abs(grad).max())
+
+
+def test_optimisers_recover_the_parameters_and_respect_the_bounds():
+    samples = free_sphere_samples()
+    model, bounds = MassModel.sphere(DENSITY), Bounds()
+    params = np.array([0.01, 3e7])
+    for _ in range(30):
+        params, _ = gauss_newton_step(samples, params, model, bounds)
+    np.testing.assert_allclose(params, [R0, SIGMA0], rtol=1e-3)
+    np.testing.assert_allclose(identify_batch(samples, [0.05, 2e7], model, bounds), [R0, SIGMA0], rtol=1e-3)
+    # Projected gradient (the paper's) decreases the loss monotonically and stays inside the box.
+    params, velocity = np.array([0.05, 6.9e7]), None
+    values = []
+    for _ in range(40):
+        params, velocity, value, _ = projected_gradient_step(samples, params, model, bounds, velocity=velocity)
+        values.append(value)
+        assert np.all(params >= bounds.low) and np.all(params <= bounds.high)
+    assert np.all(np.diff(values) <= 1e-18) and values[-1] < 0.1 * values[0]
+
+
+def test_adversarial_data_never_leave_the_bounds_or_give_nan():
+    rng = np.random.default_rng(1)
+    samples = free_sphere_samples(25)
+    model, bounds = MassModel.sphere(DENSITY), Bounds()
+    wild = Samples(samples.p, samples.v0, samples.v0 + rng.normal(scale=10.0, size=samples.v0.shape), samples.dt,
+                   samples.coil, samples.strength, samples.axis, samples.freq_hz)
+    params = np.array([0.02, 5e7])
+    for _ in range(10):
+        params, _ = gauss_newton_step(wild, params, model, bounds)
+        params, _, _, _ = projected_gradient_step(wild, params, model, bounds, momentum=0.9)
+        assert np.all(np.isfinite(params)) and np.all(params >= bounds.low) and np.all(params <= bounds.high)
+
+
+def test_no_excitation_leaves_the_estimate_unchanged():
+    samples = free_sphere_samples(10)
+    quiet = Samples(samples.p, samples.v0, samples.v0, samples.dt, samples.coil, np.zeros(10), samples.axis,
+                    samples.freq_hz)
+    model, bounds = MassModel.sphere(DENSITY), Bounds()
+    params = np.array([0.03, 5e7])
+    new, accepted = gauss_newton_step(quiet, params, model, bounds)
+    np.testing.assert_array_equal(new, params)
+    new, _, value, accepted = projected_gradient_step(quiet, params, model, bounds)
+    np.testing.assert_array_equal(new, params)
+    assert np.isfinite(value) and not accepted
+
+
+def test_window_samples_with_a_known_drag_term():
+    """WindowSamples: the model adds a known wrench (drag) unscaled by the parameters."""
+    samples = free_sphere_samples(15)
+    model = MassModel.sphere(DENSITY)
+    basis = wrench_basis(samples)
+    drag = np.random.default_rng(2).normal(scale=1e-6, size=(15, 6))
+    mass, _ = model.diagonal(R0)
+    acceleration = (model_wrench(samples, R0, SIGMA0, basis) + drag) / mass
+    window = WindowSamples(acceleration=acceleration, freq_hz=samples.freq_hz, basis=basis, known=drag)
+    e, _, _ = residuals(window, (R0, SIGMA0), model)
+    np.testing.assert_allclose(e, 0, atol=1e-15)
+    params = np.array([0.03, SIGMA0])
+    fixed = Bounds(conductivity=(SIGMA0, SIGMA0))
+    for _ in range(20):
+        params, _ = gauss_newton_step(window, params, model, fixed)
+    assert params[0] == pytest.approx(R0, rel=1e-6) and params[1] == SIGMA0
