@@ -320,6 +320,8 @@ def _validate(scenario, where):
             problems.append("open_loop and controller: give one driver, not both")
         if scenario.trajectory is None:
             problems.append("controller: needs a trajectory")
+        if scenario.raft.variant != "planar":
+            problems.append("controller: the control stack is planar (x, y, yaw); the free variant runs open loop")
         if scenario.controller.allocator not in ("continuous", "canonical"):
             problems.append(f"controller.allocator: {scenario.controller.allocator!r} is not 'continuous' or 'canonical'")
         for key in ("period", "position_bandwidth", "yaw_bandwidth", "damping_ratio", "max_staleness"):

@@ -70,3 +70,8 @@ def test_effective_scenario_round_trips():
     assert again.duration == 12.5 and again.seed == 3 and again.raft.variant == "free"
     assert again.open_loop.commands == scenario.open_loop.commands
     assert dump_scenario(again) == dump_scenario(scenario)
+
+
+def test_closed_loop_on_the_free_variant_is_refused():
+    with pytest.raises(ScenarioError, match="planar"):
+        load_scenario(DIAGRAMS[0].parent / "square.yaml", "SquareCopper", "raft: {variant: free}")
