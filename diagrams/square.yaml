@@ -79,3 +79,20 @@ RadiusStep:
     conductivity: 5.8e7
     adaptive: {method: gauss_newton, loss: acceleration, window: 25, estimate_conductivity: false}
   duration: 600.0
+
+# Nonspherical objects with the sphere model as an approximation (the paper's last experiments): the
+# simulator uses the anisotropic equivalent-ellipsoid truth model (physics/anisotropic.py); the
+# controller believes in a sphere and estimates its radius online from 30 mm.
+SquareCuboidAdaptive:
+  <<: *square_copper_adaptive
+  object: {shape: copper_cuboid}
+
+SquareCylinderAdaptive:
+  <<: *square_copper_adaptive
+  object: {shape: aluminium_cylinder}
+  controller:
+    period: 0.2
+    allocator: continuous
+    radius: 0.03
+    conductivity: 3.5e7
+    adaptive: {method: gauss_newton, loss: acceleration, window: 25, estimate_conductivity: false}

@@ -160,25 +160,35 @@ def induced_dipole_wrench_unchecked(p, axes, m, f, r, sigma, phases):
     """``induced_dipole_wrench_multi`` without argument checks, for a caller that validated its inputs
     (float arrays; p nonzero, axes nonzero, m, f, r, sigma >= 0, phases finite): the simulator's
     per-step path."""
+    scale = 4.0 * np.pi * np.asarray(r, dtype=float) ** 3 / MU0  # induced moment per unit beta and field
+
+    def moment(freq, b):
+        beta = polarizability_of_x(2.0 * np.pi * freq * MU0 * sigma * np.asarray(r, dtype=float) ** 2)
+        return (scale * beta)[..., None] * b
+
+    return induced_wrench(p, axes, m, f, phases, moment)
+
+
+def induced_wrench(p, axes, m, f, phases, moment_of_field):
+    """Time-averaged wrench [tau; f] (..., 6) on an induced point dipole from S rotating sources
+    (unchecked inputs as in ``induced_dipole_wrench_unchecked``). ``moment_of_field(freq, B)`` gives the
+    induced moment phasor m_s (..., 3) for the total field phasor B (..., 3) of the sources at ``freq``:
+    F_i = 1/2 Re(sum_j m_s,j conj(d_i B_j)), tau = 1/2 Re(m_s x conj(B)), summed over frequencies."""
     w = axes / np.linalg.norm(axes, axis=-1, keepdims=True)
     m_tilde = unit_rotating_dipole_phasor(m, w, phases)  # (..., S, 3)
     field = dipole_field(p, m_tilde)  # (..., S, 3)
     gradient = dipole_field_gradient(p, m_tilde)  # (..., S, 3, 3)
     f = np.broadcast_to(f, field.shape[:-1])
-    scale = 4.0 * np.pi * np.asarray(r, dtype=float) ** 3 / MU0  # induced moment per unit beta and field
-
-    batch = np.broadcast_shapes(field.shape[:-2], np.shape(scale), np.shape(sigma))
-    wrench = np.zeros(batch + (6,))
+    wrench = 0.0
     for freq in np.unique(f):
         same = (f == freq)[..., None]  # sources that interfere with each other
         b = np.sum(np.where(same, field, 0.0), axis=-2)
         g = np.sum(np.where(same[..., None], gradient, 0.0), axis=-3)
-        beta = polarizability_of_x(2.0 * np.pi * freq * MU0 * sigma * np.asarray(r, dtype=float) ** 2)
-        moment = (scale * beta)[..., None] * b  # induced moment m_s
+        moment = moment_of_field(freq, b)
         force = 0.5 * np.real(np.einsum("...j,...ij->...i", moment, np.conj(g)))
         torque = 0.5 * np.real(cross(moment, np.conj(b)))
         wrench = wrench + np.concatenate([torque, force], axis=-1)
-    return wrench
+    return wrench + np.zeros(field.shape[:-2] + (6,))
 
 
 def induced_dipole_wrench(p, axis, dipole_strength, freq_hz, radius, conductivity):

@@ -9,6 +9,7 @@ from pydrake.common.value import Value
 from pydrake.systems.primitives import ZeroOrderHold
 from pydrake.systems.sensors import ImageRgba8U, RgbdSensor
 
+from drake_eddy.physics.anisotropic import EquivalentEllipsoid
 from drake_eddy.physics.bodies import PAPER_OBJECTS
 from drake_eddy.physics.coils import Omnimagnet
 from drake_eddy.stations import contract
@@ -40,6 +41,18 @@ def camera_intrinsics_and_pose(camera_config):
     return color.core().intrinsics(), X_WC
 
 
+def wrench_model_of(scenario):
+    """(EddyCurrentWrench model, ellipsoid or None) for the scenario's object: "truth" is the sphere
+    model for spheres and the anisotropic equivalent-ellipsoid model for the cylinder and the cuboid."""
+    spec = PAPER_OBJECTS[scenario.object.shape]
+    if scenario.object.model != "truth" or spec.shape == "sphere":
+        return scenario.object.model, None
+    d = spec.dimensions
+    if spec.shape == "cuboid":
+        return "anisotropic", EquivalentEllipsoid.of_box(d["lx"], d["ly"], d["lz"])
+    return "anisotropic", EquivalentEllipsoid.of_cylinder(d["radius"], d["length"])
+
+
 def add_rendered_camera(builder, station_plant, camera_config):
     """Adds RenderEngineVtk, an RgbdSensor from a Drake CameraConfig and a zero-order hold sampling its
     colour image every 1/fps s (only colour is rendered); returns the hold, whose output is the image."""
@@ -61,7 +74,8 @@ def MakeSimStation(scenario, meshcat=None):
     exporting the contract ports of drake_eddy.stations.contract plus sim-only ``truth.*`` outputs.
 
     Inside: the raft plant (drake_eddy.stations.raft_plant), CoilArray (the rig's limits),
-    EddyCurrentWrench on the object (``scenario.object.model``, truth by default), WaterDrag on the raft
+    EddyCurrentWrench on the object (``scenario.object.model``, truth by default: anisotropic for
+    the nonspherical objects, see ``wrench_model_of``), WaterDrag on the raft
     (planar variant) and the sensor: the ideal MarkerSensor or a rendered RgbdSensor. With ``meshcat``,
     the scene (illustration geometry) is drawn, with an arrow per coil and the object's path.
     """
@@ -76,8 +90,9 @@ def MakeSimStation(scenario, meshcat=None):
         omnimagnets, m_max=rig.m_max, period=rig.coil_period, max_freq_hz=rig.max_freq_hz,
         current_lag_time_constant=rig.current_lag_time_constant))
     radius, conductivity = object_parameters(scenario)
+    model, ellipsoid = wrench_model_of(scenario)
     wrench = builder.AddNamedSystem("eddy_current_wrench", EddyCurrentWrench(
-        station_plant.object.index(), coil_positions, radius, conductivity, model=scenario.object.model))
+        station_plant.object.index(), coil_positions, radius, conductivity, model=model, ellipsoid=ellipsoid))
     builder.Connect(coils.get_output_port(), wrench.GetInputPort("dipoles"))
     builder.Connect(plant.get_body_poses_output_port(), wrench.GetInputPort("body_poses"))
 

@@ -11,10 +11,11 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from drake_eddy.physics.anisotropic import anisotropic_wrench_multi
 from drake_eddy.physics.wrench_model import continuous_wrench, induced_dipole_wrench_unchecked
 from drake_eddy.systems.coil_array import COMMAND_SIZE
 
-MODELS = ("truth", "continuous")
+MODELS = ("truth", "continuous", "anisotropic")
 MIN_DISTANCE_RATIO = 3.0  # the far-field models hold for rho >= 3 r (physics.md section 2)
 
 
@@ -37,16 +38,22 @@ class EddyCurrentWrench(LeafSystem):
     The sphere centre Bc sits at ``p_BoBc_B`` [m] in the body frame B; coil k's dipole sits at
     ``coil_positions[k]`` [m], world frame. ``model``: "truth" (induced point dipole, same-frequency
     sources interfering; the simulator's physics) or "continuous" (the seed's continuous model summed
-    over active coils; the controller's belief). The object's radius [m] and conductivity [S/m] are the
-    numeric parameter ``[radius, conductivity]`` of the Context (``set_object_parameters``).
+    over active coils; the controller's belief) or "anisotropic" (the truth model for a nonspherical
+    body: the ``ellipsoid``'s polarizability tensor (physics.anisotropic.EquivalentEllipsoid), turned
+    with the body's orientation R_WB; the radius parameter then only sets the validity warning). The
+    object's radius [m] and conductivity [S/m] are the numeric parameter ``[radius, conductivity]`` of
+    the Context (``set_object_parameters``).
     Outside the models' validity (rho < 3 r for an active coil) the system warns once and keeps computing.
     """
 
     def __init__(self, body_index, coil_positions, radius, conductivity, p_BoBc_B=(0.0, 0.0, 0.0),
-                 model="truth"):
+                 model="truth", ellipsoid=None):
         super().__init__()
         if model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+        if (model == "anisotropic") != (ellipsoid is not None):
+            raise ValueError("model 'anisotropic' needs an ellipsoid, and only it takes one")
+        self._ellipsoid = ellipsoid
         self._model = model
         self._body_index = BodyIndex(int(body_index))
         self._coil_positions = np.asarray(coil_positions, dtype=float).reshape(-1, 3)
@@ -104,7 +111,11 @@ class EddyCurrentWrench(LeafSystem):
                 f"EddyCurrentWrench: sphere centre {np.min(rho):.4g} m from a source, closer than "
                 f"{MIN_DISTANCE_RATIO:g} radii ({MIN_DISTANCE_RATIO * radius:.4g} m): outside the far-field "
                 f"model's validity; computing anyway (warned once)", ModelValidityWarning, stacklevel=2)
-        if self._model == "truth":
+        if self._model == "anisotropic":
+            X_WB = self._body_poses.Eval(context)[int(self._body_index)]
+            wrench = anisotropic_wrench_multi(p, axes[active], m[active], freqs[active], X_WB.rotation().matrix(),
+                                              self._ellipsoid, conductivity)
+        elif self._model == "truth":
             wrench = induced_dipole_wrench_unchecked(p, axes[active], m[active], freqs[active], radius, conductivity,
                                                      np.zeros(len(p)))
         else:

@@ -74,3 +74,15 @@ def test_square_copper_adaptive_finds_the_radius(adaptive_run):
     assert estimate["time_to_2pct_first_s"] is not None and estimate["time_to_2pct_first_s"] < 60.0
     assert estimate["radius_final_m"] == pytest.approx(0.02, rel=0.03)
     assert tracking["position_error_max_m"] < 5e-3
+
+
+@pytest.mark.parametrize("name", ["SquareCuboidAdaptive", "SquareCylinderAdaptive"])
+def test_nonspherical_objects_complete_the_first_edge_with_bounded_error(name, tmp_path):
+    scenario = load_scenario(SQUARE, name, "duration: 150.0")
+    summary = run_experiment(scenario, tmp_path, progress=False)
+    tracking, estimate = summary["tracking"], summary["estimate"]
+    print(f"\n{name} 150 s: tracking {tracking}; estimate {estimate}")
+    assert tracking["position_error_max_m"] < 5e-3
+    assert tracking["heading_error_max_rad"] < np.radians(5)
+    # The sphere the estimator settles on is close to the body's equal-volume sphere.
+    assert estimate["radius_final_m"] == pytest.approx(estimate["radius_true_m"], rel=0.1)

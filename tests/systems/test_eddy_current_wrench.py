@@ -167,3 +167,20 @@ def test_zero_command_leaves_the_body_at_rest():
     simulator.AdvanceTo(1.0)
     np.testing.assert_array_equal(plant.EvalBodyPoseInWorld(plant_context, body).translation(), [0.02, 0.05, 0.0])
     np.testing.assert_array_equal(plant.EvalBodySpatialVelocityInWorld(plant_context, body).get_coeffs(), 0)
+
+
+def test_anisotropic_model_turns_with_the_body():
+    from drake_eddy.physics.anisotropic import EquivalentEllipsoid, anisotropic_wrench_multi
+
+    cuboid = EquivalentEllipsoid.of_box(0.05, 0.0254, 0.0254)
+    system = EddyCurrentWrench(body_index=1, coil_positions=COILS, radius=cuboid.equivalent_radius,
+                               conductivity=SIGMA, p_BoBc_B=P_BOBC, model="anisotropic", ellipsoid=cuboid)
+    dipoles = np.zeros((4, 5))
+    dipoles[1] = [35.0, 0.0, 1.0, 0.0, 10.0]
+    context = fixed(system, dipoles)
+    p = X_WB.multiply(P_BOBC) - COILS[1]
+    expected = anisotropic_wrench_multi(p[None], dipoles[1:2, 1:4], [35.0], [10.0], X_WB.rotation().matrix(), cuboid,
+                                        SIGMA)
+    np.testing.assert_allclose(system.GetOutputPort("wrench").Eval(context), expected, rtol=1e-12)
+    with pytest.raises(ValueError, match="ellipsoid"):
+        EddyCurrentWrench(body_index=1, coil_positions=COILS, radius=R, conductivity=SIGMA, model="anisotropic")
