@@ -1,0 +1,1 @@
+"""The rig side: the coil driver process and its amplifier backends."""
