@@ -26,7 +26,26 @@ def main(argv=None):
     calibrate.add_argument("--pattern", default="9x6", help="inner corners, columns x rows (default: %(default)s)")
     calibrate.add_argument("--square", type=float, required=True, help="chessboard square side [m]")
     calibrate.add_argument("--out", default="hardware/calibration/camera.yaml", help="(default: %(default)s)")
+    driver = commands.add_parser("coil-driver", help="run the coil driver next to the amplifiers")
+    driver.add_argument("--scenario_file", default="diagrams/rig.yaml", help="(default: %(default)s)")
+    driver.add_argument("--scenario_name", default="Rig", help="scenario whose rig (coils, limits) to drive")
+    driver.add_argument("--backend", choices=("dry-run", "emulated"), default="dry-run",
+                        help="amplifier backend (a lab adds its own in drake_eddy/hardware/); default: %(default)s")
+    driver.add_argument("--lcm_url", required=True, help="LCM URL, e.g. udpm://239.255.76.67:7667?ttl=0")
+    driver.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    emulate = commands.add_parser("emulate", help="the simulated rig speaking only the rig's LCM messages")
+    rig = commands.add_parser("rig", help="the control stack against the rig (hardware station) in real time")
+    for sub in (emulate, rig):
+        sub.add_argument("--scenario_file", default="diagrams/square.yaml", help="(default: %(default)s)")
+        sub.add_argument("--scenario_name", default="SquareCopper", help="(default: %(default)s)")
+        sub.add_argument("--scenario_text", default=None)
+        sub.add_argument("--lcm_url", required=True, help="LCM URL shared with the other processes")
+        sub.add_argument("--duration", type=float, default=None, help="default: the scenario's")
     args = parser.parse_args(argv)
+    if args.command == "coil-driver":
+        return coil_driver_command(args)
+    if args.command in ("emulate", "rig"):
+        return realtime_command(args)
     if args.command == "calibrate-camera":
         return calibrate_command(args)
     if args.command == "physics":
@@ -34,6 +53,71 @@ def main(argv=None):
         physics_report.run(args.out)
     elif args.command == "run":
         return run_command(args)
+    return 0
+
+
+def coil_driver_command(args):
+    import logging
+
+    from drake_eddy.hardware.coil_driver import CoilDriver, CommandsAlreadyStreaming, DryRunBackend, EmulatedBackend
+    from drake_eddy.scenario import ScenarioError, load_scenario
+    from drake_eddy.stations.sim_station import make_omnimagnets
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    try:
+        scenario = load_scenario(args.scenario_file, args.scenario_name)
+    except ScenarioError as e:
+        print(f"drake-eddy coil-driver: {e}", file=sys.stderr)
+        return 2
+    coils = make_omnimagnets(scenario.rig)
+    backend = (DryRunBackend if args.backend == "dry-run" else EmulatedBackend)(len(coils))
+    driver = CoilDriver(coils, backend, m_max=scenario.rig.m_max, max_freq_hz=scenario.rig.max_freq_hz)
+    from drake_eddy.hardware.coil_driver import run_coil_driver
+
+    try:
+        run_coil_driver(driver, lcm_url=args.lcm_url, duration_s=args.duration)
+    except CommandsAlreadyStreaming as e:
+        print(f"drake-eddy coil-driver: {e}", file=sys.stderr)
+        return 3
+    print(f"coil driver stopped: coils zeroed and inhibited; {driver.rejected_count} commands rejected")
+    return 0
+
+
+def realtime_command(args):
+    """``emulate``: the emulated rig alone; ``rig``: hardware station + control stack. Both in real time."""
+    from pydrake.lcm import DrakeLcm
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.lcm import LcmInterfaceSystem
+
+    from drake_eddy.control_stack import MakeControlStack
+    from drake_eddy.scenario import ScenarioError, load_scenario
+    from drake_eddy.stations import contract
+    from drake_eddy.stations.emulator import MakeEmulator
+    from drake_eddy.stations.hardware_station import MakeHardwareStation
+
+    try:
+        scenario = load_scenario(args.scenario_file, args.scenario_name, args.scenario_text)
+        builder = DiagramBuilder()
+        lcm = builder.AddSystem(LcmInterfaceSystem(DrakeLcm(args.lcm_url)))
+        if args.command == "emulate":
+            builder.AddSystem(MakeEmulator(scenario, lcm))
+        else:
+            station = builder.AddSystem(MakeHardwareStation(scenario, lcm))
+            stack = builder.AddSystem(MakeControlStack(scenario))
+            builder.Connect(station.GetOutputPort(contract.MARKER_MEASUREMENT),
+                            stack.GetInputPort(contract.MARKER_MEASUREMENT))
+            builder.Connect(stack.GetOutputPort(contract.DIPOLE_COMMANDS), station.GetInputPort(contract.DIPOLE_COMMANDS))
+            if stack.HasInputPort(contract.DIPOLES):
+                builder.Connect(station.GetOutputPort(contract.DIPOLES), stack.GetInputPort(contract.DIPOLES))
+    except (ScenarioError, ValueError) as e:
+        print(f"drake-eddy {args.command}: {e}", file=sys.stderr)
+        return 2
+    simulator = Simulator(builder.Build())
+    simulator.set_target_realtime_rate(1.0)
+    duration = args.duration or scenario.duration
+    print(f"drake-eddy {args.command}: running {duration:g} s in real time on {args.lcm_url}")
+    simulator.AdvanceTo(duration)
     return 0
 
 

@@ -48,12 +48,28 @@ STACK_LOGS = ("estimated_state", "staleness", "reference", "desired_wrench", "al
               "object_parameters")
 
 
-def build_experiment(scenario, meshcat=None):
+def build_experiment(scenario, meshcat=None, emulate=False):
     """(diagram, loggers): the station driven by the scenario's control stack (closed loop) or by its
     open-loop commands, with VectorLogSinks named ``marker_pose`` (truth), ``dipoles``, ``wrench``
-    (truth), ``measurement`` (ideal sensor) and, in closed loop, the stack's STACK_LOGS."""
+    (truth), ``measurement`` (ideal sensor) and, in closed loop, the stack's STACK_LOGS.
+
+    ``emulate``: instead of the sim station, the hardware station talking over in-process LCM
+    (memq://) to the emulated rig (stations.emulator), the truth logs coming from the emulator."""
     builder = DiagramBuilder()
-    station = builder.AddSystem(MakeSimStation(scenario, meshcat))
+    truth = None
+    if emulate:
+        from pydrake.lcm import DrakeLcm
+        from pydrake.systems.lcm import LcmInterfaceSystem
+
+        from drake_eddy.stations.emulator import MakeEmulator
+        from drake_eddy.stations.hardware_station import MakeHardwareStation
+
+        lcm = builder.AddNamedSystem("lcm", LcmInterfaceSystem(DrakeLcm("memq://")))
+        station = builder.AddSystem(MakeHardwareStation(scenario, lcm))
+        truth = builder.AddSystem(MakeEmulator(scenario, lcm, meshcat))
+    else:
+        station = builder.AddSystem(MakeSimStation(scenario, meshcat))
+    truth = truth or station
     commands = station.GetInputPort(contract.DIPOLE_COMMANDS)
     stack = None
     if scenario.controller is not None:
@@ -69,8 +85,8 @@ def build_experiment(scenario, meshcat=None):
     else:
         raise ScenarioError("the scenario has no driver: give it a controller and trajectory, or open_loop")
     period = log_period(scenario)
-    ports = {"marker_pose": (station, "truth.marker_pose"), "dipoles": (station, contract.DIPOLES),
-             "wrench": (station, "truth.wrench")}
+    ports = {"marker_pose": (truth, "truth.marker_pose"), "dipoles": (station, contract.DIPOLES),
+             "wrench": (truth, "truth.wrench")}
     if scenario.sensor.kind == "ideal":
         ports["measurement"] = (station, contract.MARKER_MEASUREMENT)
     if stack is not None:
@@ -118,15 +134,17 @@ def yaw_of_quaternions(q):
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
-def run_experiment(scenario, out_dir, meshcat=None, progress=True):
-    """Simulates ``scenario`` and writes its run folder ``out_dir``; returns the summary dict."""
+def run_experiment(scenario, out_dir, meshcat=None, progress=True, emulate=False):
+    """Simulates ``scenario`` and writes its run folder ``out_dir``; returns the summary dict.
+    ``emulate``: through the hardware station and the emulated rig (see ``build_experiment``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "scenario.yaml").write_text(dump_scenario(scenario))
-    diagram, loggers = build_experiment(scenario, meshcat)
+    diagram, loggers = build_experiment(scenario, meshcat, emulate)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
-    station = diagram.GetSubsystemByName("station")
+    station = diagram.GetSubsystemByName("emulator").GetSubsystemByName("sim_station") if emulate else \
+        diagram.GetSubsystemByName("station")
     set_initial_velocity(station, simulator.get_mutable_context(), scenario)
     monitor = Progress(scenario.duration, enabled=progress)
     simulator.set_monitor(monitor)

@@ -70,3 +70,11 @@ def detection_message(measurement, t):
 def detection_measurement(msg):
     """The (9,) marker measurement of a marker_detection_t."""
     return np.array([1.0 if msg.valid else 0.0, msg.capture_utime * 1e-6, *msg.position, *msg.quaternion])
+
+
+def status_dipoles(msg, t):
+    """The (5N,) realised dipoles reported by a coil_status_t (all off while the driver is inhibited)."""
+    rows = command_rows(msg)
+    if not msg.enabled:
+        rows = np.zeros_like(rows)
+    return rows.reshape(-1)

@@ -168,3 +168,15 @@ def test_driver_loop_watchdog_measured_and_startup_guard():
     with pytest.raises(CommandsAlreadyStreaming):
         run_coil_driver(driver2, lcm=channel, duration_s=0.5, listen_before_start_s=0.1, on_loop=streaming)
     assert not backend2.enabled and not np.any(backend2.history)
+
+
+def test_cli_commands_check_their_arguments(capsys):
+    from drake_eddy import cli
+
+    assert cli.main(["coil-driver", "--lcm_url", "memq://", "--scenario_name", "Nope"]) == 2
+    assert "no scenario named 'Nope'" in capsys.readouterr().err
+    # A short dry run on memq: starts (nothing streaming), stops, zeroes.
+    assert cli.main(["coil-driver", "--lcm_url", "memq://", "--duration", "0.2"]) == 0
+    assert "zeroed and inhibited" in capsys.readouterr().out
+    assert cli.main(["rig", "--lcm_url", "memq://", "--scenario_name", "SquareCopperCamera"]) == 2
+    assert cli.main(["emulate", "--lcm_url", "memq://", "--scenario_name", "SquareCopper", "--duration", "0.5"]) == 0

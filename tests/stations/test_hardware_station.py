@@ -1,0 +1,74 @@
+"""The hardware station exports the sim station's contract, and with the emulator over in-process LCM
+(memq://) it tracks the square like the sim station."""
+
+import numpy as np
+import pytest
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.lcm import LcmInterfaceSystem
+
+from drake_eddy.experiment import run_experiment
+from drake_eddy.hardware.messages import command_message
+from drake_eddy.scenario import ScenarioError, load_scenario
+from drake_eddy.stations import contract
+from drake_eddy.stations.emulator import held_commands
+from drake_eddy.stations.hardware_station import MakeHardwareStation
+from drake_eddy.stations.sim_station import MakeSimStation
+
+SQUARE = "diagrams/square.yaml"
+
+
+def ports(system):
+    return sorted([("input", system.get_input_port(i).get_name(), system.get_input_port(i).size())
+                   for i in range(system.num_input_ports())]
+                  + [("output", system.get_output_port(i).get_name(), system.get_output_port(i).size())
+                     for i in range(system.num_output_ports())
+                     if not system.get_output_port(i).get_name().startswith(contract.TRUTH_PREFIX)])
+
+
+def test_hardware_station_exports_exactly_the_sim_station_contract():
+    scenario = load_scenario(SQUARE, "SquareCopper")
+    builder = DiagramBuilder()
+    lcm = builder.AddSystem(LcmInterfaceSystem(DrakeLcm("memq://")))
+    hardware = MakeHardwareStation(scenario, lcm)
+    contract.check_station(hardware, scenario)
+    assert ports(hardware) == ports(MakeSimStation(scenario))
+
+
+def test_outputs_are_safe_before_any_message():
+    scenario = load_scenario(SQUARE, "SquareCopper")
+    builder = DiagramBuilder()
+    lcm = builder.AddSystem(LcmInterfaceSystem(DrakeLcm("memq://")))
+    station = builder.AddSystem(MakeHardwareStation(scenario, lcm))
+    builder.ExportInput(station.GetInputPort(contract.DIPOLE_COMMANDS), "commands")
+    builder.ExportOutput(station.GetOutputPort(contract.DIPOLES), "dipoles")
+    builder.ExportOutput(station.GetOutputPort(contract.MARKER_MEASUREMENT), "measurement")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    diagram.get_input_port(0).FixValue(context, np.zeros(20))
+    np.testing.assert_array_equal(diagram.GetOutputPort("dipoles").Eval(context), 0)
+    assert diagram.GetOutputPort("measurement").Eval(context)[0] == 0
+
+
+def test_emulated_commands_expire_with_their_validity():
+    commands = np.zeros(20)
+    commands[:5] = [30.0, 0, 0, 1.0, 10.0]
+    msg = command_message(commands, 1.0, 1, validity_s=0.2)
+    np.testing.assert_allclose(held_commands(msg, 1.1), commands)
+    np.testing.assert_array_equal(held_commands(msg, 1.21), 0)
+
+
+def test_rendered_sensor_is_refused_on_the_hardware_station():
+    with pytest.raises(ScenarioError, match="marker detections"):
+        MakeHardwareStation(load_scenario(SQUARE, "SquareCopperCamera"), DrakeLcm("memq://"))
+
+
+def test_rehearsal_tracks_like_the_sim_station(tmp_path):
+    scenario = load_scenario(SQUARE, "SquareCopper", "duration: 60.0")
+    emulated = run_experiment(scenario, tmp_path / "emulated", progress=False, emulate=True)["tracking"]
+    simulated = run_experiment(scenario, tmp_path / "sim", progress=False)["tracking"]
+    print(f"\nSquareCopper 60 s: hardware station + emulator over memq: {emulated['position_error_mean_m'] * 1e3:.3f} mm "
+          f"mean, {emulated['position_error_max_m'] * 1e3:.3f} mm max; sim station: "
+          f"{simulated['position_error_mean_m'] * 1e3:.3f} mm, {simulated['position_error_max_m'] * 1e3:.3f} mm")
+    assert emulated["position_error_mean_m"] < 1.2 * simulated["position_error_mean_m"]
+    assert emulated["position_error_max_m"] < 2e-3
