@@ -22,7 +22,7 @@ from drake_eddy.control.trajectories import wrap_angle
 from drake_eddy.control_stack import MakeControlStack, make_trajectory
 from drake_eddy.scenario import ScenarioError, dump_scenario
 from drake_eddy.stations import contract
-from drake_eddy.physics.bodies import PAPER_OBJECTS
+from drake_eddy.physics.bodies import PAPER_OBJECTS, solid_sphere
 from drake_eddy.stations.sim_station import MakeSimStation, get_plant, object_parameters, set_initial_velocity
 from drake_eddy.stations.raft_plant import object_offset_in_marker
 from drake_eddy.systems.coil_array import COMMAND_SIZE
@@ -198,16 +198,17 @@ def tracking_errors(scenario, data):
 def set_true_radius(station, root_context, scenario, radius):
     """Changes the simulated object to a sphere of ``radius`` [m] of its material: the wrench model's
     radius and the object body's mass and inertia (the visual geometry stays)."""
-    from pydrake.multibody.tree import SpatialInertia, UnitInertia
+    from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 
     wrench = station.GetSubsystemByName("eddy_current_wrench")
     _, conductivity = wrench.get_object_parameters(wrench.GetMyContextFromRoot(root_context))
     wrench.set_object_parameters(wrench.GetMyMutableContextFromRoot(root_context), radius, conductivity)
     plant = get_plant(station)
     body = plant.GetBodyByName(scenario.object.shape)
-    mass = 4.0 / 3.0 * np.pi * radius**3 * PAPER_OBJECTS[scenario.object.shape].material.density
+    sphere = solid_sphere(radius, PAPER_OBJECTS[scenario.object.shape].material.density)
+    inertia = RotationalInertia(*np.diag(sphere.inertia))
     body.SetSpatialInertiaInBodyFrame(plant.GetMyMutableContextFromRoot(root_context),
-                                      SpatialInertia(mass, np.zeros(3), UnitInertia.SolidSphere(radius)))
+                                      SpatialInertia.MakeFromCentralInertia(sphere.mass, np.zeros(3), inertia))
 
 
 def true_radius(scenario, t):

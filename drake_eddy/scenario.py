@@ -349,6 +349,9 @@ def _validate(scenario, where):
                 problems.append(f"controller.adaptive.{key}: must be finite and > 0, got {getattr(a, key)!r}")
     if (scenario.object.radius_step_time is None) != (scenario.object.radius_step_to is None):
         problems.append("object.radius_step_time and object.radius_step_to: give both or neither")
+    if (scenario.object.radius_step_time is not None and scenario.object.shape in PAPER_OBJECTS
+            and PAPER_OBJECTS[scenario.object.shape].shape != "sphere"):
+        problems.append("object.radius_step_time: a radius step needs a sphere (the anisotropic model has no radius)")
     if scenario.trajectory is not None:
         if scenario.trajectory.kind not in ("square", "block_u", "hold"):
             problems.append(f"trajectory.kind: {scenario.trajectory.kind!r} is not 'square', 'block_u' or 'hold'")

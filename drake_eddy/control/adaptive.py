@@ -191,15 +191,18 @@ def projected_gradient_step(samples, params, mass_model, bounds, weights=None, l
     scale = bounds.high
     value, grad = loss_and_gradient(samples, params, mass_model, weights, loss, basis)
     g = grad * scale  # gradient in scaled coordinates
+    g[bounds.low >= bounds.high] = 0.0  # parameters held by the bounds do not move
     if not np.all(np.isfinite(g)) or not np.any(g):
         return np.asarray(params, float), np.zeros(2), value, False
     u = np.asarray(params, dtype=float) / scale
     v = np.zeros(2) if velocity is None else np.asarray(velocity, dtype=float)
-    direction = momentum * v - g
+    # Heavy ball on unit-length gradients: the velocity is a step in scaled coordinates, so it is
+    # mixed with the steepest-descent step of the same first length, not with the raw gradient.
+    first = initial_step * 0.1  # a first step that moves u by about 10% of the box, then halvings
+    direction = momentum * v / first - g / np.linalg.norm(g)
     if direction @ g >= 0:  # momentum pointing uphill: fall back to plain gradient
-        direction = -g
-    # A first step length that moves u by about 10% of the box, then halvings.
-    step = initial_step * 0.1 / max(np.linalg.norm(direction), 1e-300)
+        direction = -g / np.linalg.norm(g)
+    step = first / max(np.linalg.norm(direction), 1e-300) * min(1.0, np.linalg.norm(direction))
     for _ in range(max_halvings):
         trial = bounds.project((u + step * direction) * scale)
         moved = trial / scale - u
@@ -236,8 +239,10 @@ def gauss_newton_step(samples, params, mass_model, bounds, weights=None, loss="a
         radius_std = np.sqrt(np.linalg.inv(information)[0, 0]) * scale[0]
         if radius_std > max_radius_std:
             return np.asarray(params, float), False
-    step = -np.linalg.solve(regularized, J.T @ r)
-    step[fixed] = 0.0
+    free = ~fixed
+    step = np.zeros(2)
+    if np.any(free):  # solve for the free parameters only (r and sigma are strongly correlated)
+        step[free] = -np.linalg.solve(regularized[np.ix_(free, free)], (J.T @ r)[free])
     u = np.asarray(params, dtype=float) / scale
     if max_relative_step is not None:
         limit = max_relative_step * np.abs(u)
@@ -262,16 +267,24 @@ def identify_batch(samples, initial, mass_model, bounds, weights=None, loss="acc
     q = np.ones(len(mass_model.components)) if weights is None else np.asarray(weights, dtype=float)
     sq = np.sqrt(q)
     scale = bounds.high
+    u0 = bounds.project(initial) / scale
+    free = bounds.low < bounds.high  # scipy needs low < high: parameters held by the bounds stay out
 
-    def fun(u):
-        e, _, _ = residuals(samples, u * scale, mass_model, loss, basis)
+    def full(x):
+        u = u0.copy()
+        u[free] = x
+        return u
+
+    def fun(x):
+        e, _, _ = residuals(samples, full(x) * scale, mass_model, loss, basis)
         return (sq * e).ravel()
 
-    def jac(u):
-        _, de_dr, de_ds = residuals(samples, u * scale, mass_model, loss, basis)
-        return np.stack([(sq * de_dr).ravel() * scale[0], (sq * de_ds).ravel() * scale[1]], axis=1)
+    def jac(x):
+        _, de_dr, de_ds = residuals(samples, full(x) * scale, mass_model, loss, basis)
+        return np.stack([(sq * de_dr).ravel() * scale[0], (sq * de_ds).ravel() * scale[1]], axis=1)[:, free]
 
-    u0 = bounds.project(initial) / scale
-    result = least_squares(fun, u0, jac=jac, bounds=(bounds.low / scale, bounds.high / scale), x_scale="jac",
-                           xtol=1e-12, ftol=1e-12, gtol=1e-12)
-    return bounds.project(result.x * scale)
+    if not np.any(free):
+        return bounds.project(initial)
+    result = least_squares(fun, u0[free], jac=jac, bounds=((bounds.low / scale)[free], (bounds.high / scale)[free]),
+                           x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    return bounds.project(full(result.x) * scale)

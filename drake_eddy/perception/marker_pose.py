@@ -65,8 +65,8 @@ def planar_marker_pose(image_points, camera_matrix, dist_coeffs, X_WC, plane_z):
     x edges. Unlike a free PnP pose, it does not turn a small error in the marker's apparent size into
     a depth error (and, away from the image centre, an in-plane one)."""
     points = corners_on_plane(image_points, camera_matrix, dist_coeffs, X_WC, plane_z)
-    # All four edges vote for the x direction: the top and bottom edges run along +x, the right and
-    # left edges along -y (their direction turned by +90 deg is +x).
+    # All four edges vote for the x direction: the top and bottom edges run along +x, the left and
+    # right edges (bottom to top) along +y, which turned by -90 deg is +x.
     x_edges = (points[1] - points[0]) + (points[2] - points[3])
     y_edges = (points[0] - points[3]) + (points[1] - points[2])
     x_direction = x_edges[:2] + np.array([y_edges[1], -y_edges[0]])

@@ -20,8 +20,8 @@ from drake_eddy.physics.bodies import PAPER_OBJECTS, RAFT
 
 @dataclass
 class RaftPlant:
-    """What ``AddRaftPlant`` added: the plant, its scene graph, the raft and object bodies, the marker
-    frame's pose on the raft X_RM and the object centre's offset in the object body p_BoBc_B (zero)."""
+    """What ``AddRaftPlant`` added: the plant, its scene graph, the raft and object bodies (the object's
+    body origin is its centre), the marker frame's pose on the raft X_RM and the variant."""
     plant: object
     scene_graph: object
     raft: object

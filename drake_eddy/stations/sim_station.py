@@ -123,7 +123,8 @@ def MakeSimStation(scenario, meshcat=None):
         camera = add_rendered_camera(builder, station_plant, sensor.camera)
         builder.ExportOutput(camera.get_output_port(), contract.CAMERA_IMAGE)
 
-    truth_marker = builder.AddNamedSystem("truth_marker", MarkerSensor(raft_index, station_plant.X_RM, sensor.rate_hz))
+    rate = sensor.rate_hz if sensor.kind == "ideal" else sensor.camera.fps
+    truth_marker = builder.AddNamedSystem("truth_marker", MarkerSensor(raft_index, station_plant.X_RM, rate))
     builder.Connect(plant.get_body_poses_output_port(), truth_marker.get_input_port())
     builder.ExportOutput(truth_marker.get_output_port(), "truth.marker_pose")
     builder.ExportOutput(plant.get_state_output_port(), "truth.state")

@@ -53,11 +53,12 @@ class AdaptiveEstimator(LeafSystem):
     one rotation frequency acted in it, and its dipoles were on for at least half its time.
 
     Every ``period`` s, with at least ``min_samples`` windows, one step of ``method`` ("gauss_newton",
-    "gradient": projected gradient with backtracking, the paper's; "momentum") on ``loss``, each
-    parameter changing by at most ``max_relative_step`` of its value. ``weights`` are the inverse
-    noise variances of the window accelerations [yaw, x, y]; Gauss-Newton then skips windows whose
-    radius would be less certain than ``max_radius_std`` [m]. No excitation, a failed line search or a
-    non-finite result leave the estimate unchanged.
+    "gradient": projected gradient with backtracking, the paper's; "momentum") on ``loss``; a
+    Gauss-Newton step changes each parameter by at most ``max_relative_step`` of its value (the
+    gradient methods take at most 10% of the box per step). ``weights`` are the inverse noise variances
+    of the window accelerations [yaw, x, y]; Gauss-Newton then skips the step when all the windows
+    together leave the radius less certain than ``max_radius_std`` [m]. No excitation, a failed line
+    search or a non-finite result leave the estimate unchanged.
     ``estimate_conductivity`` False holds sigma at its initial value.
     """
 
@@ -85,7 +86,6 @@ class AdaptiveEstimator(LeafSystem):
         self._object_z = float(object_z)
         self._drag = drag
         self._window, self._min_samples = window, int(min_samples)
-        self._record_period = float(record_period)
         self._baseline_rows = max(1, int(round(baseline / record_period)))
         self._stride_rows = max(1, int(round(stride / record_period)))
         self._rows = (window - 1) * self._stride_rows + 2 * self._baseline_rows + 1
@@ -136,7 +136,7 @@ class AdaptiveEstimator(LeafSystem):
         discrete_state.get_mutable_vector(self._records).set_value(records.reshape(-1))
 
     def samples(self, records):
-        """The WindowSamples of ``records`` (R, row size), oldest first."""
+        """The WindowSamples of ``records`` (R, row size; oldest first), the newest window first."""
         b = self._baseline_rows
         accelerations, freqs, a_sums, b_sums, d_sums = [], [], [], [], []
         for i in range(self._window):

@@ -7,15 +7,9 @@ from pydrake.systems.sensors import ImageRgba8U
 
 from drake_eddy.perception.marker_pose import estimate_marker_pose, make_detector
 from drake_eddy.control.trajectories import wrap_angle
-from drake_eddy.systems.marker_sensor import MEASUREMENT_SIZE, measurement_pose, pose_measurement
+from drake_eddy.systems.marker_sensor import MEASUREMENT_SIZE, measurement_pose, pose_measurement, yaw_of
 
 COUNTS = ("frames", "accepted", "rejected")
-
-
-def yaw_of(X):
-    """Yaw [rad] of a RigidTransform's rotation about the world z axis."""
-    R = X.rotation().matrix()
-    return np.arctan2(R[1, 0], R[0, 0])
 
 
 class ArucoEstimator(LeafSystem):
@@ -53,7 +47,7 @@ class ArucoEstimator(LeafSystem):
         self._dist = np.asarray(dist_coeffs, dtype=float).ravel()
         self._X_WC = X_WC
         self._marker_length = float(marker_length)
-        self._dictionary_id, self._marker_id = dictionary_id, int(marker_id)
+        self._marker_id = int(marker_id)
         self._detector = make_detector(dictionary_id)
         self._capture_delay = float(capture_delay)
         self._limits = (float(max_speed), float(max_yaw_rate), float(jump_margin_m), float(reacquire_after))
@@ -76,7 +70,7 @@ class ArucoEstimator(LeafSystem):
             return True
         X_prev = measurement_pose(previous)
         jump = np.linalg.norm(X_WM.translation() - X_prev.translation())
-        turn = abs(wrap_angle(yaw_of(X_WM) - yaw_of(X_prev)))
+        turn = abs(wrap_angle(yaw_of(X_WM.rotation()) - yaw_of(X_prev.rotation())))
         return jump <= max_speed * elapsed + margin and turn <= max_yaw_rate * elapsed + 0.05
 
     def _update(self, context, discrete_state):

@@ -1,7 +1,7 @@
 """CoilArray: the Omnimagnets' command-to-dipole stage (amplifier limits and current lag)."""
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from drake_eddy.physics.coils import Omnimagnet
 

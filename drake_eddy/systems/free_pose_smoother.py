@@ -1,11 +1,11 @@
 """FreePoseSmoother: marker measurements to the object's full pose and spatial velocity (6-DOF)."""
 
 import numpy as np
-from pydrake.common.eigen_geometry import AngleAxis, Quaternion
+from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
-from drake_eddy.systems.marker_sensor import MEASUREMENT_SIZE, measurement_pose
+from drake_eddy.systems.marker_sensor import MEASUREMENT_SIZE, exp_rotation, measurement_pose
 from drake_eddy.systems.pose_smoother import NEVER
 
 FREE_STATE_SIZE = 13
@@ -17,12 +17,6 @@ def rotation_vector(R):
     """The rotation vector (3,) [rad] of a RotationMatrix: angle times unit axis (log map)."""
     angle_axis = R.ToAngleAxis()
     return angle_axis.angle() * angle_axis.axis()
-
-
-def exp_rotation(r):
-    """The RotationMatrix exp([r]x) of a rotation vector r (3,) [rad]."""
-    angle = np.linalg.norm(r)
-    return RotationMatrix(AngleAxis(angle, r / angle)) if angle > 1e-15 else RotationMatrix()
 
 
 class FreePoseSmoother(LeafSystem):

@@ -13,6 +13,18 @@ the world (position [m], unit quaternion), captured at t_capture [s]. valid = 0:
 frame; the pose fields then repeat the last valid pose (consumers must check ``valid``)."""
 
 
+def exp_rotation(r):
+    """The RotationMatrix exp([r]x) of a rotation vector r (3,) [rad]."""
+    angle = np.linalg.norm(r)
+    return RotationMatrix(AngleAxis(angle, np.asarray(r) / angle)) if angle > 1e-15 else RotationMatrix()
+
+
+def yaw_of(R):
+    """Yaw [rad] about the world z axis of a rotation (RotationMatrix or 3x3 array)."""
+    R = R.matrix() if isinstance(R, RotationMatrix) else np.asarray(R)
+    return float(np.arctan2(R[1, 0], R[0, 0]))
+
+
 def measurement_pose(measurement):
     """X_WM (RigidTransform) from a measurement vector (its quaternion is normalised)."""
     q = np.asarray(measurement[5:9], dtype=float)
@@ -73,9 +85,7 @@ class MarkerSensor(LeafSystem):
             discrete_state.set_value(lost)
             return
         X_WM = self._poses.Eval(context)[self._body_index].multiply(self._X_BM)
-        r = self._sigma_r * rng.standard_normal(3)
-        angle = np.linalg.norm(r)
-        R_noise = RotationMatrix(AngleAxis(angle, r / angle)) if angle > 0 else RotationMatrix()
+        R_noise = exp_rotation(self._sigma_r * rng.standard_normal(3))
         noisy = RigidTransform(R_noise.multiply(X_WM.rotation()),
                                X_WM.translation() + self._sigma_p * rng.standard_normal(3))
         discrete_state.set_value(pose_measurement(True, t, noisy))

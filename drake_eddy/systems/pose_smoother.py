@@ -4,7 +4,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_eddy.control.trajectories import wrap_angle
-from drake_eddy.systems.marker_sensor import MEASUREMENT_SIZE, measurement_pose
+from drake_eddy.systems.marker_sensor import MEASUREMENT_SIZE, measurement_pose, yaw_of
 
 STATE_SIZE = 6
 """The estimate [x, y, yaw, vx, vy, yaw_rate] of the object centre on the water (world; m, rad, m/s, rad/s)."""
@@ -24,7 +24,10 @@ class PoseSmoother(LeafSystem):
     Output ports (computed from the state and the time only, so no direct feedthrough):
     ``estimated_state`` (6) [x, y, yaw, vx, vy, yaw_rate], the last update's estimate predicted to the
     current time at constant velocity, yaw unwrapped (continuous across +-pi); ``staleness`` (1), the
-    time [s] since the last valid frame's capture (1e9 before the first).
+    time [s] since the capture of the last frame fused (1e9 before the first): frames rejected as
+    outliers count as missing, so a stream of outliers switches the coils off like a lost marker.
+    A frame is fused at the update that sees it, up to one period after its capture (tens of um at
+    the rig's speeds).
 
     Model: white-noise acceleration of spectral density ``acceleration_noise`` [m^2 s^-3] (and
     ``yaw_acceleration_noise`` [rad^2 s^-3]); measurement noise ``position_noise_m`` [m] and
@@ -77,7 +80,7 @@ class PoseSmoother(LeafSystem):
         if fresh:
             X_WM = measurement_pose(measurement)
             R_WM = X_WM.rotation().matrix()
-            z = np.array([*(X_WM.translation() + R_WM @ self._p_MBo)[:2], np.arctan2(R_WM[1, 0], R_WM[0, 0])])
+            z = np.array([*(X_WM.translation() + R_WM @ self._p_MBo)[:2], yaw_of(R_WM)])
             H = np.hstack([np.eye(3), np.zeros((3, 3))])
             innovation = z - x[:3]
             innovation[2] = wrap_angle(innovation[2])  # yaw: the short way round, x keeps unwrapped yaw

@@ -151,3 +151,22 @@ def test_window_samples_with_a_known_drag_term():
     for _ in range(20):
         params, _ = gauss_newton_step(window, params, model, fixed)
     assert params[0] == pytest.approx(R0, rel=1e-6) and params[1] == SIGMA0
+
+
+def test_holding_sigma_fixed_steps_in_the_radius_alone():
+    """r and sigma are nearly collinear (X ~ sigma r^2): with sigma held by its bounds, a Gauss-Newton
+    step must be the radius-only one, not the joint step with sigma dropped afterwards."""
+    samples = free_sphere_samples(100)
+    model = MassModel.planar(DENSITY)
+    samples = Samples(samples.p, samples.v0[:, [2, 3, 4]], samples.v0[:, [2, 3, 4]], samples.dt, samples.coil,
+                      samples.strength, samples.axis, samples.freq_hz)  # placeholder velocities, set below
+    mass, _ = model.diagonal(R0)
+    a = model_wrench(samples, R0, SIGMA0)[:, model.components] / mass
+    samples = Samples(samples.p, samples.v0, samples.v0 + a * samples.dt[:, None], samples.dt, samples.coil,
+                      samples.strength, samples.axis, samples.freq_hz)
+    fixed = Bounds(conductivity=(SIGMA0, SIGMA0))
+    params, _ = gauss_newton_step(samples, np.array([0.03, SIGMA0]), model, fixed)
+    assert abs(params[0] - R0) < 0.3 * abs(0.03 - R0) and params[1] == SIGMA0
+    np.testing.assert_allclose(identify_batch(samples, [0.03, SIGMA0], model, fixed), [R0, SIGMA0], rtol=1e-6)
+    moved, _, _, _ = projected_gradient_step(samples, np.array([0.03, SIGMA0]), model, fixed)
+    assert moved[1] == SIGMA0 and moved[0] < 0.03

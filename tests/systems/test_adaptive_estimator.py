@@ -86,3 +86,12 @@ def test_nonspherical_objects_complete_the_first_edge_with_bounded_error(name, t
     assert tracking["heading_error_max_rad"] < np.radians(5)
     # The sphere the estimator settles on is close to the body's equal-volume sphere.
     assert estimate["radius_final_m"] == pytest.approx(estimate["radius_true_m"], rel=0.1)
+
+
+def test_radius_step_is_followed(tmp_path):
+    scenario = load_scenario(SQUARE, "RadiusStep", "duration: 420.0")
+    estimate = run_experiment(scenario, tmp_path, progress=False)["estimate"]
+    print(f"\nRadiusStep (20 -> 15 mm at 300 s), 420 s: {estimate}")
+    assert estimate["radius_true_m"] == 0.015
+    assert estimate["time_to_2pct_first_s"] is not None and estimate["time_to_2pct_first_s"] < 90.0
+    assert estimate["radius_final_m"] == pytest.approx(0.015, rel=0.03)

@@ -5,7 +5,8 @@ import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
-from drake_eddy.systems.free_pose_smoother import FREE_STATE_SIZE, FreePoseSmoother, exp_rotation, rotation_vector
+from drake_eddy.systems.free_pose_smoother import FREE_STATE_SIZE, FreePoseSmoother, rotation_vector
+from drake_eddy.systems.marker_sensor import exp_rotation
 from drake_eddy.systems.marker_sensor import pose_measurement
 
 X_MB = RigidTransform([0.0, 0.0, -0.04])
