@@ -32,6 +32,7 @@ from drake_eddy.physics.wrench_model import canonical_values, continuous_wrench_
 PLANAR_WEIGHTS = np.array([0.0, 0.0, 1.0, 1.0, 1.0, 0.0])
 """Weights selecting the planar rig's (tau_z, f_x, f_y); scale tau_z against the forces as needed."""
 
+NEGLIGIBLE_WRENCH = 1e-150  # a weighted desired wrench below this [N] is a request for nothing
 _STEPS = 0.5 ** np.arange(12)  # backtracking line-search step lengths; a start that fails them all stops
 _ARMIJO = 1e-4
 
@@ -287,8 +288,8 @@ def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, w
     Allocation; a zero (weighted) desired wrench gives M = 0. Deterministic; never NaN.
     """
     p_W, w_des, coils, weights = _validate(p_W, w_des, coil_positions, m_max, weights)
-    if not np.any(weights * w_des):
-        return _off(len(coils), 0.0)
+    if np.linalg.norm(np.sqrt(weights) * w_des) < NEGLIGIBLE_WRENCH:
+        return _off(len(coils), float(np.sum(weights * w_des**2)))
     n, c = _unit_canonical(p_W - coils, radius, conductivity, freq_hz, canonical)
     num_coils = len(coils)
     starts = allocation_starts(n, c, w_des, weights, m_max)
@@ -326,8 +327,8 @@ def allocate_canonical(p_W, w_des, coil_positions, radius, conductivity, freq_hz
     The best s = M^2 is closed form for each axis. ``iterations`` reports the refinements.
     """
     p_W, w_des, coils, weights = _validate(p_W, w_des, coil_positions, m_max, weights)
-    if not np.any(weights * w_des):
-        return _off(len(coils), 0.0)
+    if np.linalg.norm(np.sqrt(weights) * w_des) < NEGLIGIBLE_WRENCH:
+        return _off(len(coils), float(np.sum(weights * w_des**2)))
     n, c = _unit_canonical(p_W - coils, radius, conductivity, freq_hz, canonical)
     num_coils = len(coils)
     axes = canonical_axes(n, ring_points)  # (N, A, 3)

@@ -185,12 +185,3 @@ PAPER_OBJECTS = {
 RAFT = ObjectSpec("raft", "cylinder", {"radius": 0.060, "length": 0.020}, PLASTIC,
                   "flat plastic float carrying the marker on top and the object underneath")
 
-
-def raft_with_sphere(radius, density, raft=None):
-    """(mass [kg], yaw inertia [kg m^2]) of the raft carrying a solid sphere of ``radius`` [m] and
-    ``density`` [kg/m^3] on its vertical axis: the planar mass matrix diag(m, m, I_zz) the controller
-    and the adaptive estimator believe in (the sphere's offset along z adds nothing to I_zz)."""
-    raft = RAFT if raft is None else raft
-    sphere = solid_sphere(radius, density)
-    body = raft.properties()
-    return body.mass + sphere.mass, body.inertia[2, 2] + sphere.inertia[2, 2]

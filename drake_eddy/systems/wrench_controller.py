@@ -4,7 +4,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_eddy.control.trajectories import wrap_angle
-from drake_eddy.physics.bodies import raft_with_sphere
+from drake_eddy.control.adaptive import MassModel
 from drake_eddy.systems.pose_smoother import STATE_SIZE
 
 
@@ -33,7 +33,7 @@ class WrenchController(LeafSystem):
 
     Input ports: ``estimated_state`` (6) [x, y, yaw, vx, vy, yaw_rate] (PoseSmoother), and
     ``object_parameters`` (2) [radius [m], conductivity [S/m]], the current belief (the radius sets the
-    mass matrix, with the object's ``density`` [kg/m^3]).
+    mass matrix of the raft carrying a sphere of ``density`` [kg/m^3]: control.adaptive.MassModel).
     Output ports (state, updated every ``period`` s; no direct feedthrough): ``desired_wrench`` (6)
     [tau; f] (``tracking_wrench``), and ``reference`` (6) [x, y, yaw, vx, vy, yaw_rate] of the
     trajectory at the update, for logging. A non-finite estimate or parameter gives a zero wrench.
@@ -49,7 +49,7 @@ class WrenchController(LeafSystem):
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
         self._trajectory = trajectory
-        self._density = float(density)
+        self._mass_model = MassModel.planar(density)
         self._gains = dict(kp=position_bandwidth**2, kd=2 * damping_ratio * position_bandwidth,
                            kp_yaw=yaw_bandwidth**2, kd_yaw=2 * damping_ratio * yaw_bandwidth)
         self._state = self.DeclareVectorInputPort("estimated_state", STATE_SIZE)
@@ -72,7 +72,7 @@ class WrenchController(LeafSystem):
         reference = np.array([*sample.position, sample.yaw, *sample.velocity, sample.yaw_rate])
         wrench = np.zeros(6)
         if np.all(np.isfinite(state)) and np.isfinite(radius) and radius > 0:
-            mass, yaw_inertia = raft_with_sphere(radius, self._density)
+            (yaw_inertia, mass, _), _ = self._mass_model.diagonal(radius)
             wrench = tracking_wrench(sample, state, mass, yaw_inertia, **self._gains)
         discrete_state.get_mutable_vector(self._wrench_index).set_value(wrench)
         discrete_state.get_mutable_vector(self._reference_index).set_value(reference)

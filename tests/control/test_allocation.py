@@ -146,3 +146,9 @@ def test_canonical_baseline_recovers_a_canonical_wrench():
     w_des = continuous_wrench(offset, e, 30.0, F, R, SIGMA)  # theta = 90 deg: realisable by the baseline
     base = allocate_canonical(p, w_des, COILS, R, SIGMA, F, M_MAX, np.ones(6))
     assert np.sqrt(base.residual / np.sum(w_des**2)) < 1e-4
+
+
+def test_vanishing_requests_are_finite():
+    for scale in (1e-200, 1e-160, 1e-140):
+        result = allocate([0.02, 0.0, -0.03], np.array([0, 0, 1, 2, -1, 0]) * scale, COILS, R, SIGMA, F, M_MAX, PLANAR)
+        check_bounds(result)

@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 
 from drake_eddy.control.trajectories import hold, square
-from drake_eddy.physics.bodies import raft_with_sphere
+from drake_eddy.physics.bodies import RAFT, solid_sphere
+
+
+def raft_with_sphere(radius, density):
+    """(mass, yaw inertia) of the raft carrying a sphere on its axis, from bodies.py (independent of
+    the controller's MassModel)."""
+    sphere, raft = solid_sphere(radius, density), RAFT.properties()
+    return raft.mass + sphere.mass, raft.inertia[2, 2] + sphere.inertia[2, 2]
 from drake_eddy.systems.wrench_controller import WrenchController, tracking_wrench
 
 DENSITY = 8960.0
