@@ -41,7 +41,12 @@ def main(argv=None):
         sub.add_argument("--scenario_text", default=None)
         sub.add_argument("--lcm_url", required=True, help="LCM URL shared with the other processes")
         sub.add_argument("--duration", type=float, default=None, help="default: the scenario's")
+    rig.add_argument("--out", default="out/rig", help="run folder for the run log (default: %(default)s)")
+    replay = commands.add_parser("replay", help="run the control stack on a run log's measurements")
+    replay.add_argument("log", help="a run_log.jsonl written by a rig or emulated run")
     args = parser.parse_args(argv)
+    if args.command == "replay":
+        return replay_command(args)
     if args.command == "coil-driver":
         return coil_driver_command(args)
     if args.command in ("emulate", "rig"):
@@ -110,6 +115,13 @@ def realtime_command(args):
             builder.Connect(stack.GetOutputPort(contract.DIPOLE_COMMANDS), station.GetInputPort(contract.DIPOLE_COMMANDS))
             if stack.HasInputPort(contract.DIPOLES):
                 builder.Connect(station.GetOutputPort(contract.DIPOLES), stack.GetInputPort(contract.DIPOLES))
+            from pathlib import Path
+
+            from drake_eddy.experiment import add_run_logger
+
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+            add_run_logger(builder, scenario, Path(args.out) / "run_log.jsonl", station, stack)
+            print(f"run log: {Path(args.out) / 'run_log.jsonl'} (flushed as it goes)")
     except (ScenarioError, ValueError) as e:
         print(f"drake-eddy {args.command}: {e}", file=sys.stderr)
         return 2
@@ -119,6 +131,22 @@ def realtime_command(args):
     print(f"drake-eddy {args.command}: running {duration:g} s in real time on {args.lcm_url}")
     simulator.AdvanceTo(duration)
     return 0
+
+
+def replay_command(args):
+    import numpy as np
+
+    from drake_eddy.replay import replay_log
+
+    try:
+        times, logged, replayed = replay_log(args.log)
+    except (OSError, KeyError, ValueError, IndexError) as e:
+        print(f"drake-eddy replay: cannot replay {args.log}: {e}", file=sys.stderr)
+        return 2
+    difference = np.abs(logged - replayed).max() if len(times) else 0.0
+    print(f"replayed {len(times)} samples ({times[-1] if len(times) else 0:.2f} s): largest command difference "
+          f"{difference:.3g} (0: the stack reproduces the run)")
+    return 0 if difference == 0 else 1
 
 
 def calibrate_command(args):

@@ -27,6 +27,7 @@ from drake_eddy.stations.sim_station import MakeSimStation, get_plant, object_pa
 from drake_eddy.stations.raft_plant import object_offset_in_marker
 from drake_eddy.systems.coil_array import COMMAND_SIZE
 from drake_eddy.systems.marker_sensor import measurement_pose
+from drake_eddy.systems.run_logger import RunLogger
 
 TANK_SIZE = (0.62, 0.38)  # m, for the path plot
 
@@ -48,13 +49,29 @@ STACK_LOGS = ("estimated_state", "staleness", "reference", "desired_wrench", "al
               "object_parameters")
 
 
-def build_experiment(scenario, meshcat=None, emulate=False):
+def add_run_logger(builder, scenario, path, station, stack):
+    """A RunLogger of the rig's channels at the sensor rate: measurement, realised dipoles, commands,
+    estimated state, object parameters (the layout replay_log reads)."""
+    n = COMMAND_SIZE * len(scenario.rig.coils)
+    logger = builder.AddNamedSystem("run_logger", RunLogger(
+        path, {"measurement": 9, "dipoles": n, "commands": n, "estimated_state": 6, "object_parameters": 2},
+        1.0 / scenario.sensor.rate_hz, header={"scenario": dump_scenario(scenario)}))
+    builder.Connect(station.GetOutputPort(contract.MARKER_MEASUREMENT), logger.GetInputPort("measurement"))
+    builder.Connect(station.GetOutputPort(contract.DIPOLES), logger.GetInputPort("dipoles"))
+    builder.Connect(stack.GetOutputPort(contract.DIPOLE_COMMANDS), logger.GetInputPort("commands"))
+    builder.Connect(stack.GetOutputPort("estimated_state"), logger.GetInputPort("estimated_state"))
+    builder.Connect(stack.GetOutputPort("object_parameters"), logger.GetInputPort("object_parameters"))
+    return logger
+
+
+def build_experiment(scenario, meshcat=None, emulate=False, run_log=None):
     """(diagram, loggers): the station driven by the scenario's control stack (closed loop) or by its
     open-loop commands, with VectorLogSinks named ``marker_pose`` (truth), ``dipoles``, ``wrench``
     (truth), ``measurement`` (ideal sensor) and, in closed loop, the stack's STACK_LOGS.
 
     ``emulate``: instead of the sim station, the hardware station talking over in-process LCM
-    (memq://) to the emulated rig (stations.emulator), the truth logs coming from the emulator."""
+    (memq://) to the emulated rig (stations.emulator), the truth logs coming from the emulator.
+    ``run_log``: a path for the run's RunLogger (closed loop with the ideal sensor layout)."""
     builder = DiagramBuilder()
     truth = None
     if emulate:
@@ -79,6 +96,8 @@ def build_experiment(scenario, meshcat=None, emulate=False):
         if stack.HasInputPort(contract.DIPOLES):  # the adaptive estimator reads the realised dipoles
             builder.Connect(station.GetOutputPort(contract.DIPOLES), stack.GetInputPort(contract.DIPOLES))
         builder.Connect(stack.GetOutputPort(contract.DIPOLE_COMMANDS), commands)
+        if run_log is not None and scenario.sensor.kind == "ideal":
+            add_run_logger(builder, scenario, run_log, station, stack)
     elif scenario.open_loop is not None:
         source = builder.AddNamedSystem("open_loop", ConstantVectorSource(open_loop_commands(scenario)))
         builder.Connect(source.get_output_port(), commands)
@@ -136,11 +155,12 @@ def yaw_of_quaternions(q):
 
 def run_experiment(scenario, out_dir, meshcat=None, progress=True, emulate=False):
     """Simulates ``scenario`` and writes its run folder ``out_dir``; returns the summary dict.
-    ``emulate``: through the hardware station and the emulated rig (see ``build_experiment``)."""
+    ``emulate``: through the hardware station and the emulated rig (see ``build_experiment``), which
+    also writes the rig's run log ``run_log.jsonl``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "scenario.yaml").write_text(dump_scenario(scenario))
-    diagram, loggers = build_experiment(scenario, meshcat, emulate)
+    diagram, loggers = build_experiment(scenario, meshcat, emulate, out / "run_log.jsonl" if emulate else None)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     station = diagram.GetSubsystemByName("emulator").GetSubsystemByName("sim_station") if emulate else \

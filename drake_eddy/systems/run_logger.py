@@ -1,0 +1,63 @@
+"""RunLogger: a run log that survives a crash, one JSON line per sample, flushed as it goes."""
+
+import json
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+SAMPLE_LEAD = 1e-6
+"""RunLogger samples SAMPLE_LEAD s before each period boundary: the values its consumers read at the
+boundary, before that time's discrete updates (events fall on period boundaries, never in between)."""
+
+
+class RunLogger(LeafSystem):
+    """Writes its vector inputs to ``path`` every ``period`` s, at t = k period - SAMPLE_LEAD (k >= 1).
+
+    ``inputs``: {name: size}, one vector input port per name. The file starts with a header line
+    {"header": ``header``} (e.g. the effective scenario and the channel layout); then one line per
+    sample, {"t": time, name: [values], ...}, flushed after each line so that a crash loses at most
+    the sample being written. Floats are written with repr precision, so a replay reads back exactly
+    what the run saw. The file handle is the system's external resource (like an LCM publisher's);
+    no simulation state is kept outside the Context.
+    """
+
+    def __init__(self, path, inputs, period, header=None):
+        super().__init__()
+        if not (np.isfinite(period) and period > 0):
+            raise ValueError(f"period must be finite and > 0, got {period!r}")
+        self._names = list(inputs)
+        for name, size in inputs.items():
+            self.DeclareVectorInputPort(name, size)
+        self._file = open(path, "w", encoding="utf-8")
+        self._file.write(json.dumps({"header": header or {}}) + "\n")
+        self._file.flush()
+        self.DeclarePeriodicPublishEvent(period, period - SAMPLE_LEAD, self._write)
+
+    def _write(self, context):
+        row = {"t": context.get_time() + SAMPLE_LEAD}  # the boundary the sample belongs to
+        for i, name in enumerate(self._names):
+            row[name] = self.get_input_port(i).Eval(context).tolist()
+        self._file.write(json.dumps(row) + "\n")
+        self._file.flush()
+
+    def close(self):
+        self._file.close()
+
+
+def read_run_log(path):
+    """(header dict, {name: array (T, size)}, times (T,)) of a RunLogger file; a truncated last line
+    (a crash mid-write) is dropped."""
+    header, rows = {}, []
+    with open(path, encoding="utf-8") as f:
+        for line in f:
+            try:
+                record = json.loads(line)
+            except json.JSONDecodeError:
+                break
+            if "header" in record:
+                header = record["header"]
+            else:
+                rows.append(record)
+    names = [k for k in rows[0] if k != "t"] if rows else []
+    return header, {name: np.array([r[name] for r in rows]) for name in names}, np.array([r["t"] for r in rows])
