@@ -110,8 +110,8 @@ def realtime_command(args):
         else:
             station = builder.AddSystem(MakeHardwareStation(scenario, lcm))
             stack = builder.AddSystem(MakeControlStack(scenario))
-            builder.Connect(station.GetOutputPort(contract.MARKER_MEASUREMENT),
-                            stack.GetInputPort(contract.MARKER_MEASUREMENT))
+            sensed = contract.MARKER_MEASUREMENT if scenario.sensor.kind == "ideal" else contract.CAMERA_IMAGE
+            builder.Connect(station.GetOutputPort(sensed), stack.GetInputPort(sensed))
             builder.Connect(stack.GetOutputPort(contract.DIPOLE_COMMANDS), station.GetInputPort(contract.DIPOLE_COMMANDS))
             if stack.HasInputPort(contract.DIPOLES):
                 builder.Connect(station.GetOutputPort(contract.DIPOLES), stack.GetInputPort(contract.DIPOLES))

@@ -39,17 +39,20 @@ def make_trajectory(config):
     return trajectories.hold(config.center, heading, config.duration)
 
 
-def make_aruco_estimator(camera_config, planar=True):
-    """The ArucoEstimator for a Drake CameraConfig (simulation: intrinsics from its CameraInfo, no
-    distortion), reading each frame half a period after the camera samples it; ``planar``: the marker
-    floats flat at the raft's top face (``marker_height``)."""
+def make_aruco_estimator(camera_config, planar=True, calibration_file=None):
+    """The ArucoEstimator for a Drake CameraConfig (intrinsics from its CameraInfo, no distortion, or
+    from the OpenCV ``calibration_file``; the pose from its X_PB), reading each frame half a period
+    after the camera samples it; ``planar``: the marker floats flat at the raft's top face."""
     from drake_eddy.models_gen import MARKER_DICTIONARY, MARKER_ID, MARKER_SIDE_M
-    from drake_eddy.perception.marker_pose import camera_matrix_from_info
+    from drake_eddy.perception.marker_pose import camera_matrix_from_info, load_calibration
     from drake_eddy.stations.sim_station import camera_intrinsics_and_pose
 
     info, X_WC = camera_intrinsics_and_pose(camera_config)
+    K, dist = camera_matrix_from_info(info), np.zeros(5)
+    if calibration_file is not None:
+        K, dist, _ = load_calibration(calibration_file)
     period = 1.0 / camera_config.fps
-    return ArucoEstimator(camera_matrix_from_info(info), np.zeros(5), X_WC, MARKER_SIDE_M, MARKER_DICTIONARY,
+    return ArucoEstimator(K, dist, X_WC, MARKER_SIDE_M, MARKER_DICTIONARY,
                           MARKER_ID, period, offset=0.5 * period, capture_delay=0.5 * period,
                           image_size=(camera_config.width, camera_config.height),
                           plane_z=marker_height() if planar else None)
@@ -99,7 +102,7 @@ def MakeControlStack(scenario):
         yaw_noise_rad=max(sensor.rotation_noise_rad, 1e-4)))
     if camera:
         estimator = builder.AddNamedSystem("aruco_estimator", make_aruco_estimator(
-            sensor.camera, planar=scenario.raft.variant == "planar"))
+            sensor.camera, planar=scenario.raft.variant == "planar", calibration_file=sensor.calibration_file))
         builder.Connect(estimator.GetOutputPort("measurement"), smoother.GetInputPort("measurement"))
         builder.ExportInput(estimator.GetInputPort("rgb_image"), contract.CAMERA_IMAGE)
         builder.ExportOutput(estimator.GetOutputPort("measurement"), "measurement")

@@ -50,13 +50,17 @@ STACK_LOGS = ("estimated_state", "staleness", "reference", "desired_wrench", "al
 
 
 def add_run_logger(builder, scenario, path, station, stack):
-    """A RunLogger of the rig's channels at the sensor rate: measurement, realised dipoles, commands,
-    estimated state, object parameters (the layout replay_log reads)."""
+    """A RunLogger of the rig's channels at the sensor rate: marker measurement (the station's, or with
+    a camera the stack's ArucoEstimator's), realised dipoles, commands, estimated state, object
+    parameters (the layout replay_log reads)."""
     n = COMMAND_SIZE * len(scenario.rig.coils)
+    camera = scenario.sensor.kind != "ideal"
+    rate = scenario.sensor.camera.fps if camera else scenario.sensor.rate_hz
     logger = builder.AddNamedSystem("run_logger", RunLogger(
         path, {"measurement": 9, "dipoles": n, "commands": n, "estimated_state": 6, "object_parameters": 2},
-        1.0 / scenario.sensor.rate_hz, header={"scenario": dump_scenario(scenario)}))
-    builder.Connect(station.GetOutputPort(contract.MARKER_MEASUREMENT), logger.GetInputPort("measurement"))
+        1.0 / rate, header={"scenario": dump_scenario(scenario)}))
+    source = stack.GetOutputPort("measurement") if camera else station.GetOutputPort(contract.MARKER_MEASUREMENT)
+    builder.Connect(source, logger.GetInputPort("measurement"))
     builder.Connect(station.GetOutputPort(contract.DIPOLES), logger.GetInputPort("dipoles"))
     builder.Connect(stack.GetOutputPort(contract.DIPOLE_COMMANDS), logger.GetInputPort("commands"))
     builder.Connect(stack.GetOutputPort("estimated_state"), logger.GetInputPort("estimated_state"))

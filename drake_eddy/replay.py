@@ -22,6 +22,9 @@ def replay_log(path):
     """(times (T,), logged commands (T, 5N), replayed commands (T, 5N)) for the RunLogger file ``path``."""
     header, channels, times = read_run_log(path)
     scenario = load_scenario(scenario_text=header["scenario"])
+    if scenario.sensor.kind != "ideal":  # a camera run logged the estimator's measurements: feed those
+        scenario.sensor.rate_hz = scenario.sensor.camera.fps
+        scenario.sensor.kind = "ideal"
     period = 1.0 / scenario.sensor.rate_hz
     builder = DiagramBuilder()
     stack = builder.AddSystem(MakeControlStack(scenario))

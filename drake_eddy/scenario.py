@@ -112,13 +112,19 @@ class SensorConfig:
     """How the station sees the raft. ``kind``: "ideal" (the true marker pose plus seeded Gaussian
     noise, ``position_noise_m`` [m] per axis and ``rotation_noise_rad`` [rad] per axis of a rotation
     vector, frames lost with ``dropout_probability``, at ``rate_hz``) or "rendered" (an RgbdSensor
-    rendering ``camera``, a Drake CameraConfig, with RenderEngineVtk at ``camera.fps``)."""
+    rendering ``camera``, a Drake CameraConfig, with RenderEngineVtk at ``camera.fps``). On the rig
+    (hardware station), "ideal" means marker detections over LCM and "rendered" the camera ``device``
+    (an OpenCV VideoCapture index such as "0", or a video file) read in-process at ``camera.fps``, with
+    the intrinsics of ``calibration_file`` (an OpenCV YAML from ``drake-eddy calibrate-camera``; None:
+    those of ``camera``) and the camera pose ``camera.X_PB``."""
     kind: str = "ideal"
     rate_hz: float = 30.0
     position_noise_m: float = 2e-4
     rotation_noise_rad: float = 2e-3
     dropout_probability: float = 0.0
     camera: CameraConfig = field(default_factory=_default_camera)
+    device: str = "0"
+    calibration_file: Optional[str] = None
 
 
 @dataclass

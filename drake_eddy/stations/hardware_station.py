@@ -1,11 +1,11 @@
 """The hardware station: the real rig behind LCM, exporting exactly the station contract.
 
 ``MakeHardwareStation(scenario, lcm)`` returns a Diagram named "station" with the contract ports of
-drake_eddy.stations.contract (ideal-sensor layout: the rig's camera process publishes marker
-detections): the ``coils.dipole_commands`` input is published as coil_command_t on ``COIL_COMMAND``
+drake_eddy.stations.contract: the ``coils.dipole_commands`` input is published as coil_command_t on ``COIL_COMMAND``
 every ``rig.coil_period`` s with a validity window; ``coils.dipoles`` comes from the coil driver's
-coil_status_t on ``COIL_STATUS``; ``marker.measurement`` from marker_detection_t on
-``MARKER_DETECTION``. ``lcm`` is a DrakeLcmInterface; in a Diagram, use the LcmInterfaceSystem added
+coil_status_t on ``COIL_STATUS``; with ``sensor.kind`` "ideal", ``marker.measurement`` from the camera
+process's marker_detection_t on ``MARKER_DETECTION``; with "rendered", ``camera.rgb_image`` from the
+camera ``sensor.device`` read in-process (systems.video_capture_source). ``lcm`` is a DrakeLcmInterface; in a Diagram, use the LcmInterfaceSystem added
 to the top-level builder (it services the subscriptions). Until a message arrives, the outputs are
 the safe ones: coils off, measurement invalid.
 """
@@ -20,6 +20,7 @@ from drake_eddy.stations import contract
 from drake_eddy.systems.coil_array import COMMAND_SIZE
 from drake_eddy.systems.lcm_message_converters import MessageToVector, VectorToMessage
 from drake_eddy.systems.marker_sensor import MEASUREMENT_SIZE
+from drake_eddy.systems.video_capture_source import VideoCaptureSource
 
 COMMAND_CHANNEL, STATUS_CHANNEL, DETECTION_CHANNEL = "COIL_COMMAND", "COIL_STATUS", "MARKER_DETECTION"
 VALIDITY_PERIODS = 4  # a command stays valid for this many coil periods
@@ -34,9 +35,6 @@ def command_to_message(period):
 def MakeHardwareStation(scenario, lcm, meshcat=None):
     """The hardware station Diagram for ``scenario`` (see the module docstring). ``meshcat``: not drawn
     yet (the estimated pose and commands are in the run log)."""
-    if scenario.sensor.kind != "ideal":
-        raise ScenarioError("the hardware station reads marker detections over LCM (sensor.kind: ideal); "
-                            "an in-process camera source is not implemented yet")
     n = COMMAND_SIZE * len(scenario.rig.coils)
     period = scenario.rig.coil_period
     builder = DiagramBuilder()
@@ -53,14 +51,24 @@ def MakeHardwareStation(scenario, lcm, meshcat=None):
     builder.Connect(status.get_output_port(), dipoles.get_input_port())
     builder.ExportOutput(dipoles.get_output_port(), contract.DIPOLES)
 
-    detection = builder.AddNamedSystem("detection_subscriber", LcmSubscriberSystem.Make(
-        channel=DETECTION_CHANNEL, lcm_type=marker_detection_t, lcm=lcm))
-    invalid = [0.0] * MEASUREMENT_SIZE
-    invalid[5] = 1.0
-    measurement = builder.AddNamedSystem("detection_to_measurement", MessageToVector(
-        marker_detection_t, MEASUREMENT_SIZE, lambda msg, t: detection_measurement(msg), default=invalid))
-    builder.Connect(detection.get_output_port(), measurement.get_input_port())
-    builder.ExportOutput(measurement.get_output_port(), contract.MARKER_MEASUREMENT)
+    sensor = scenario.sensor
+    if sensor.kind == "ideal":
+        detection = builder.AddNamedSystem("detection_subscriber", LcmSubscriberSystem.Make(
+            channel=DETECTION_CHANNEL, lcm_type=marker_detection_t, lcm=lcm))
+        invalid = [0.0] * MEASUREMENT_SIZE
+        invalid[5] = 1.0
+        measurement = builder.AddNamedSystem("detection_to_measurement", MessageToVector(
+            marker_detection_t, MEASUREMENT_SIZE, lambda msg, t: detection_measurement(msg), default=invalid))
+        builder.Connect(detection.get_output_port(), measurement.get_input_port())
+        builder.ExportOutput(measurement.get_output_port(), contract.MARKER_MEASUREMENT)
+    else:
+        device = int(sensor.device) if sensor.device.isdigit() else sensor.device
+        try:
+            camera = builder.AddNamedSystem("camera", VideoCaptureSource(
+                device, 1.0 / sensor.camera.fps, sensor.camera.width, sensor.camera.height))
+        except ValueError as e:
+            raise ScenarioError(f"sensor.device: {e}") from e
+        builder.ExportOutput(camera.get_output_port(), contract.CAMERA_IMAGE)
     station = builder.Build()
     station.set_name("station")
     return station

@@ -58,9 +58,49 @@ def test_emulated_commands_expire_with_their_validity():
     np.testing.assert_array_equal(held_commands(msg, 1.21), 0)
 
 
-def test_rendered_sensor_is_refused_on_the_hardware_station():
-    with pytest.raises(ScenarioError, match="marker detections"):
-        MakeHardwareStation(load_scenario(SQUARE, "SquareCopperCamera"), DrakeLcm("memq://"))
+def test_missing_camera_device_is_a_clear_error():
+    with pytest.raises(ScenarioError, match="sensor.device"):
+        MakeHardwareStation(load_scenario(SQUARE, "SquareCopperCamera", "sensor: {device: /nonexistent.avi}"),
+                            DrakeLcm("memq://"))
+
+
+def test_camera_frames_from_a_video_file_give_the_marker_pose(tmp_path):
+    """The rig's camera path end to end on a recorded video: VideoCaptureSource -> ArucoEstimator."""
+    import cv2
+    from pydrake.systems.analysis import Simulator
+
+    from drake_eddy.control_stack import make_aruco_estimator
+    from drake_eddy.stations.sim_station import get_plant
+    from drake_eddy.systems.marker_sensor import measurement_pose
+
+    scenario = load_scenario("diagrams/rig.yaml", "OpenLoopCopperCamera", "raft: {initial_xy: [0.08, -0.05], initial_yaw_deg: 25}")
+    sim = MakeSimStation(scenario)
+    simulator = Simulator(sim)
+    context = simulator.get_mutable_context()
+    sim.GetInputPort(contract.DIPOLE_COMMANDS).FixValue(context, np.zeros(20))
+    simulator.AdvanceTo(1e-3)
+    frame = np.array(sim.GetOutputPort(contract.CAMERA_IMAGE).Eval(context).data)[:, :, :3]
+    plant = get_plant(sim)
+    X_WM = plant.GetFrameByName("marker").CalcPoseInWorld(plant.GetMyContextFromRoot(context))
+    video = tmp_path / "camera.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (frame.shape[1], frame.shape[0]))
+    for _ in range(10):
+        writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+    writer.release()
+    rig = load_scenario(SQUARE, "SquareCopperCamera", f"sensor: {{device: {video}}}")
+    builder = DiagramBuilder()
+    lcm = builder.AddSystem(LcmInterfaceSystem(DrakeLcm("memq://")))
+    station = builder.AddSystem(MakeHardwareStation(rig, lcm))
+    estimator = builder.AddSystem(make_aruco_estimator(rig.sensor.camera))
+    builder.Connect(station.GetOutputPort(contract.CAMERA_IMAGE), estimator.get_input_port())
+    builder.ExportInput(station.GetInputPort(contract.DIPOLE_COMMANDS), "commands")
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    diagram.get_input_port(0).FixValue(simulator.get_mutable_context(), np.zeros(20))
+    simulator.AdvanceTo(0.2)
+    measurement = estimator.GetOutputPort("measurement").Eval(estimator.GetMyContextFromRoot(simulator.get_context()))
+    assert measurement[0] == 1
+    assert np.linalg.norm(measurement_pose(measurement).translation()[:2] - X_WM.translation()[:2]) < 1.5e-3
 
 
 def test_rehearsal_tracks_like_the_sim_station(tmp_path):
