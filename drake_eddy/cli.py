@@ -42,6 +42,7 @@ def main(argv=None):
         sub.add_argument("--lcm_url", required=True, help="LCM URL shared with the other processes")
         sub.add_argument("--duration", type=float, default=None, help="default: the scenario's")
     rig.add_argument("--out", default="out/rig", help="run folder for the run log (default: %(default)s)")
+    rig.add_argument("--meshcat", action="store_true", help="show the estimated raft and the coils in Meshcat")
     replay = commands.add_parser("replay", help="run the control stack on a run log's measurements")
     replay.add_argument("log", help="a run_log.jsonl written by a rig or emulated run")
     args = parser.parse_args(argv)
@@ -122,6 +123,14 @@ def realtime_command(args):
             Path(args.out).mkdir(parents=True, exist_ok=True)
             add_run_logger(builder, scenario, Path(args.out) / "run_log.jsonl", station, stack)
             print(f"run log: {Path(args.out) / 'run_log.jsonl'} (flushed as it goes)")
+            if args.meshcat:
+                from pydrake.geometry import Meshcat
+
+                from drake_eddy.experiment import add_estimate_overlay
+
+                meshcat = Meshcat()
+                add_estimate_overlay(builder, meshcat, scenario, station, stack)
+                print(f"Meshcat: {meshcat.web_url()}")
     except (ScenarioError, ValueError) as e:
         print(f"drake-eddy {args.command}: {e}", file=sys.stderr)
         return 2

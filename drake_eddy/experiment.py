@@ -68,6 +68,21 @@ def add_run_logger(builder, scenario, path, station, stack):
     return logger
 
 
+def add_estimate_overlay(builder, meshcat, scenario, station, stack):
+    """Meshcat for a rig run: the estimated raft (EstimatedRaftOverlay) and, from the realised dipoles,
+    the coil arrows and the estimated path (CoilOverlay)."""
+    from drake_eddy.stations.raft_plant import object_height
+    from drake_eddy.systems.estimated_raft_overlay import EstimatedRaftOverlay
+    from drake_eddy.systems.meshcat_overlays import CoilOverlay
+
+    raft = builder.AddNamedSystem("estimated_raft", EstimatedRaftOverlay(meshcat, object_height(scenario.object.shape)))
+    builder.Connect(stack.GetOutputPort("estimated_state"), raft.get_input_port())
+    coils = np.array([c.position for c in scenario.rig.coils], dtype=float)
+    overlay = builder.AddNamedSystem("coil_overlay", CoilOverlay(meshcat, coils, scenario.rig.m_max, body_index=1))
+    builder.Connect(station.GetOutputPort(contract.DIPOLES), overlay.GetInputPort("dipoles"))
+    builder.Connect(raft.get_output_port(), overlay.GetInputPort("body_poses"))
+
+
 def build_experiment(scenario, meshcat=None, emulate=False, run_log=None):
     """(diagram, loggers): the station driven by the scenario's control stack (closed loop) or by its
     open-loop commands, with VectorLogSinks named ``marker_pose`` (truth), ``dipoles``, ``wrench``

@@ -112,3 +112,29 @@ def test_rehearsal_tracks_like_the_sim_station(tmp_path):
           f"{simulated['position_error_mean_m'] * 1e3:.3f} mm, {simulated['position_error_max_m'] * 1e3:.3f} mm")
     assert emulated["position_error_mean_m"] < 1.2 * simulated["position_error_mean_m"]
     assert emulated["position_error_max_m"] < 2e-3
+
+
+def test_rig_meshcat_shows_the_estimated_raft_and_the_coils(meshcat):
+    from pydrake.systems.analysis import Simulator
+
+    from drake_eddy.control_stack import MakeControlStack
+    from drake_eddy.experiment import add_estimate_overlay
+    from drake_eddy.stations.emulator import MakeEmulator
+
+    scenario = load_scenario(SQUARE, "SquareCopper", "duration: 2.0")
+    builder = DiagramBuilder()
+    lcm = builder.AddSystem(LcmInterfaceSystem(DrakeLcm("memq://")))
+    station = builder.AddSystem(MakeHardwareStation(scenario, lcm))
+    builder.AddSystem(MakeEmulator(scenario, lcm))
+    stack = builder.AddSystem(MakeControlStack(scenario))
+    builder.Connect(station.GetOutputPort(contract.MARKER_MEASUREMENT), stack.GetInputPort(contract.MARKER_MEASUREMENT))
+    builder.Connect(stack.GetOutputPort(contract.DIPOLE_COMMANDS), station.GetInputPort(contract.DIPOLE_COMMANDS))
+    add_estimate_overlay(builder, meshcat, scenario, station, stack)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(2.0)
+    assert meshcat.HasPath("/drake_eddy/estimated_raft")
+    assert meshcat.HasPath("/drake_eddy/coils/coil_0/arrow/shaft")
+    raft = diagram.GetSubsystemByName("estimated_raft")
+    X_WB = raft.get_output_port().Eval(raft.GetMyContextFromRoot(simulator.get_context()))[1]
+    np.testing.assert_allclose(X_WB.translation()[:2], [-0.05, -0.05], atol=2e-3)  # the square's start corner
