@@ -180,3 +180,31 @@ def test_cli_commands_check_their_arguments(capsys):
     assert "zeroed and inhibited" in capsys.readouterr().out
     assert cli.main(["rig", "--lcm_url", "memq://", "--scenario_name", "SquareCopperCamera"]) == 2
     assert cli.main(["emulate", "--lcm_url", "memq://", "--scenario_name", "SquareCopper", "--duration", "0.5"]) == 0
+
+
+def test_sigterm_zeroes_and_inhibits():
+    import os
+    import signal
+    import time
+
+    channel = lcm.LCM("memq://")
+    driver, backend = make_driver()
+    backend.inhibit()
+    state = {"start": None, "sent": 0}
+
+    def controller(now):
+        state["start"] = state["start"] or now
+        if now - state["start"] > 0.08 and state["sent"] < 30:
+            state["sent"] += 1
+            channel.publish("COIL_COMMAND", good_command(t=now, sequence=state["sent"]).encode())
+        if state["sent"] == 30:
+            state["sent"] += 1
+            os.kill(os.getpid(), signal.SIGTERM)  # the lab's "stop" while the coils are driven
+
+    started = time.monotonic()
+    run_coil_driver(driver, lcm=channel, duration_s=5.0, listen_before_start_s=0.05, on_loop=controller)
+    assert time.monotonic() - started < 4.0  # the signal ended the loop, not the duration
+    assert any(np.any(h != 0) for h in backend.history)  # the coils were driven ...
+    np.testing.assert_array_equal(backend.currents, 0)  # ... and are zero and inhibited now
+    assert not backend.enabled
+    assert signal.getsignal(signal.SIGTERM) is not None  # the previous handler is restored
