@@ -45,7 +45,17 @@ def main(argv=None):
     rig.add_argument("--meshcat", action="store_true", help="show the estimated raft and the coils in Meshcat")
     replay = commands.add_parser("replay", help="run the control stack on a run log's measurements")
     replay.add_argument("log", help="a run_log.jsonl written by a rig or emulated run")
+    sweep = commands.add_parser("sweep", help="a grid of scenarios x seeds as independent trials, one CSV")
+    sweep.add_argument("--scenario_file", default="diagrams/square.yaml", help="(default: %(default)s)")
+    sweep.add_argument("--scenario_names", required=True, help="comma-separated scenario names")
+    sweep.add_argument("--seeds", default="0-4", help="seeds, e.g. 0-4 or 0,3,7 (default: %(default)s)")
+    sweep.add_argument("--scenario_text", default="", help="YAML applied to every trial")
+    sweep.add_argument("--out", default="out/sweep", help="(default: %(default)s)")
+    sweep.add_argument("--workers", type=int, default=2, help="processes, or LocalCluster workers (default: 2)")
+    sweep.add_argument("--dask", default=None, help="a Dask scheduler address, or 'local' for a LocalCluster")
     args = parser.parse_args(argv)
+    if args.command == "sweep":
+        return sweep_command(args)
     if args.command == "replay":
         return replay_command(args)
     if args.command == "coil-driver":
@@ -139,6 +149,33 @@ def realtime_command(args):
     duration = args.duration or scenario.duration
     print(f"drake-eddy {args.command}: running {duration:g} s in real time on {args.lcm_url}")
     simulator.AdvanceTo(duration)
+    return 0
+
+
+def parse_seeds(text):
+    """Seeds from "0-4" or "0,3,7" (or a mix)."""
+    seeds = []
+    for part in text.split(","):
+        if "-" in part:
+            low, high = (int(v) for v in part.split("-"))
+            seeds.extend(range(low, high + 1))
+        elif part.strip():
+            seeds.append(int(part))
+    return seeds
+
+
+def sweep_command(args):
+    from drake_eddy.sweep import grid, run_sweep
+
+    try:
+        seeds = parse_seeds(args.seeds)
+    except ValueError:
+        print(f"drake-eddy sweep: --seeds must look like 0-4 or 0,3,7, got {args.seeds!r}", file=sys.stderr)
+        return 2
+    names = [n.strip() for n in args.scenario_names.split(",") if n.strip()]
+    rows = run_sweep(grid(args.scenario_file, names, seeds, args.scenario_text), args.out, args.workers, args.dask)
+    failed = [r for r in rows if r["status"] != "ok"]
+    print(f"{len(rows)} trials in {args.out}/results.csv, {len(failed)} failed")
     return 0
 
 

@@ -1,0 +1,127 @@
+"""Sweeps: a grid of scenarios x seeds run as independent trials, collected in one CSV.
+
+``run_sweep(trials, out_dir)`` runs every Trial through a concurrent.futures process pool (default) or,
+with ``dask_address``, on a Dask distributed cluster ("local" starts a LocalCluster), writing each
+trial's run folder under ``out_dir/trials/<id>`` and one row per trial to ``out_dir/results.csv`` as the
+trials finish. A trial that raises is recorded with its error (status "error") and does not stop the
+sweep; a rerun skips the trials already recorded as "ok". The effective scenario of a trial is its
+scenario with ``seed`` (and the optional ``scenario_text``) applied, so a trial's result depends only
+on its definition: the same on processes and on Dask.
+"""
+
+import csv
+import hashlib
+import time
+import traceback
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+COLUMNS = ("id", "scenario_file", "scenario_name", "seed", "scenario_text", "status", "error",
+           "position_error_mean_m", "position_error_rms_m", "position_error_max_m", "heading_error_mean_rad",
+           "heading_error_max_rad", "radius_final_m", "sim_time_s", "wall_time_s")
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One trial: ``scenario_name`` of ``scenario_file`` with ``seed`` and optional YAML ``scenario_text``."""
+    scenario_file: str
+    scenario_name: str
+    seed: int
+    scenario_text: str = ""
+
+    @property
+    def id(self):
+        suffix = f"-{hashlib.sha1(self.scenario_text.encode()).hexdigest()[:8]}" if self.scenario_text else ""
+        return f"{self.scenario_name}-seed{self.seed}{suffix}"
+
+
+def grid(scenario_file, scenario_names, seeds, scenario_text=""):
+    """The Trials of every scenario name x seed."""
+    return [Trial(str(scenario_file), name, int(seed), scenario_text) for name in scenario_names for seed in seeds]
+
+
+def run_trial(trial, out_dir):
+    """Runs one trial (in the worker) and returns its CSV row; an exception becomes an "error" row."""
+    from drake_eddy.experiment import run_experiment
+    from drake_eddy.scenario import load_scenario
+
+    row = {**asdict(trial), "id": trial.id, "status": "ok", "error": ""}
+    start = time.perf_counter()
+    try:
+        text = f"seed: {trial.seed}\n" + (trial.scenario_text or "")
+        scenario = load_scenario(trial.scenario_file, trial.scenario_name, text)
+        summary = run_experiment(scenario, Path(out_dir) / "trials" / trial.id, progress=False)
+        row.update(summary.get("tracking", {}))
+        row["radius_final_m"] = summary.get("estimate", {}).get("radius_final_m", "")
+        row["sim_time_s"] = summary["sim_time_s"]
+    except Exception as e:  # noqa: BLE001 (a failed trial is recorded, not fatal)
+        row["status"], row["error"] = "error", f"{type(e).__name__}: {e} | {traceback.format_exc(limit=2)!r}"
+    row["wall_time_s"] = time.perf_counter() - start
+    return {key: row.get(key, "") for key in COLUMNS}
+
+
+def read_results(path):
+    """The rows (dicts of strings) of a results CSV; [] if it does not exist."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def run_sweep(trials, out_dir, workers=2, dask_address=None, progress=True):
+    """Runs the trials not yet recorded as "ok" in ``out_dir/results.csv`` and appends their rows.
+    Returns all rows (earlier ones included)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    results = out / "results.csv"
+    done = {row["id"] for row in read_results(results) if row["status"] == "ok"}
+    kept = [row for row in read_results(results) if row["status"] == "ok"]
+    todo = [t for t in trials if t.id not in done]
+    with results.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(kept)
+        f.flush()
+
+        def record(row):
+            writer.writerow(row)
+            f.flush()
+            if progress:
+                print(f"[{len(kept) + record.count + 1}/{len(kept) + len(todo)}] {row['id']}: {row['status']}"
+                      + (f" ({row['error'][:80]})" if row["status"] != "ok" else
+                         f", position error mean {float(row['position_error_mean_m'] or 'nan') * 1e3:.3f} mm"),
+                      flush=True)
+            record.count += 1
+
+        record.count = 0
+        if dask_address is not None:
+            _run_dask(todo, out, dask_address, workers, record)
+        else:
+            _run_processes(todo, out, workers, record)
+    return read_results(results)
+
+
+def _run_processes(trials, out, workers, record):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # Spawned, not forked, workers: the parent may hold Drake or Meshcat threads.
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        for future in as_completed([pool.submit(run_trial, t, str(out)) for t in trials]):
+            record(future.result())
+
+
+def _run_dask(trials, out, address, workers, record):
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True) if address == "local" else None
+    client = Client(cluster if cluster is not None else address)
+    try:
+        futures = [client.submit(run_trial, t, str(out), pure=False) for t in trials]
+        for future in as_completed(futures):
+            record(future.result())
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
