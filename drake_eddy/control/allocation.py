@@ -8,25 +8,27 @@ with w the seed's continuous model (``wrench_model.continuous_wrench``) and q = 
 diagonal of Q; the planar rig weights only tau_z, f_x, f_y). Structure used:
 - every model wrench is M^2 g(a), with g the wrench at M = 1; the canonical values at M = 1 depend on
   the coil only through rho, so they are computed once per coil and step;
-- g is a quadratic polynomial in the axis a (``continuous_wrench_from_canonical``), with closed-form
-  first and second derivatives;
+- g is affine in the axis a plus one quadratic term, g(a) = g0 + L a + e (n . a)^2
+  (``continuous_wrench_from_canonical``), with closed-form first and second derivatives; only the
+  weighted rows of it enter the problem;
 - for a fixed axis the best s = M^2 is the clipped least-squares value, so the axis search starts
   from the best of a fixed set of directions per coil.
 The solver is a projected Newton method on x = (s / m_max^2, two tangent coordinates of the axis on
 the unit sphere), with eigenvalue-modified Hessians and a backtracking (Armijo) line search, vectorised
-over its starts. The paper starts twice per coil; the cost is multimodal in the axis, so here the
-starts are basins: each coil's two lowest local minima of the reduced cost on a fixed grid of 1024 axes,
-plus the four next lowest over all coils, which is what brings the result within 1% of a dense global
-search. Starts stop early once
-another has converged and they are not closing the gap. ``allocate_canonical`` is the baseline of Pham et al.: the axis restricted to put the object at
-theta = 0, 90 or 180 degrees of its coil.
+over its starts (and the line search over its step lengths: the problem is small enough that numpy's
+per-call cost, not arithmetic, sets the time). The paper starts twice per coil; the cost is multimodal
+in the axis, so here the starts are basins: each coil's two lowest local minima of the reduced cost on
+a fixed grid of 1024 axes, plus the four next lowest over all coils, which is what brings the result
+within 1% of a dense global search. Starts stop early once another has converged and they are not
+closing the gap. ``allocate_canonical`` is the baseline of Pham et al.: the axis restricted to put
+the object at theta = 0, 90 or 180 degrees of its coil.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from drake_eddy.physics.dipole import check_finite, check_vector3, rotation_basis, unit_rotation_basis
+from drake_eddy.physics.dipole import check_finite, check_vector3, rotation_basis
 from drake_eddy.physics.wrench_model import canonical_values, continuous_wrench_from_canonical
 
 PLANAR_WEIGHTS = np.array([0.0, 0.0, 1.0, 1.0, 1.0, 0.0])
@@ -73,7 +75,7 @@ def _neighbours(points, count):
 
 
 _CANDIDATES = fibonacci_sphere(1024)
-_NEIGHBOURS = _neighbours(_CANDIDATES, 6)
+_NEIGHBOURS_T = np.ascontiguousarray(_neighbours(_CANDIDATES, 6).T)  # (6, D)
 STARTS_PER_COIL = 2  # Newton starts per coil: its two lowest local minima on the candidate grid
 EXTRA_STARTS = 4  # and the next lowest local minima over all coils
 
@@ -91,136 +93,170 @@ def _take(c, index):
     return type(c)(*(np.asarray(v)[index] for v in c))
 
 
-def _jacobian(n, w, c):
-    """d g / d a (K, 6, 3) of the unit-strength continuous wrench at axis a = w."""
-    cos_t = np.sum(w * n, axis=-1)
-    nn = n[:, :, None] * n[:, None, :]
-    t0, t90, f0, f90, fphi = c.tau_rho_0, c.tau_theta_90, c.f_rho_0, c.f_rho_90, c.f_phi_90
-    d_tau = (t0 + t90)[:, None, None] * nn - t90[:, None, None] * np.eye(3)
-    n_cross = np.zeros(n.shape + (3,))  # [n]x, so that w x n = -[n]x w
-    n_cross[:, 0, 1], n_cross[:, 0, 2] = -n[:, 2], n[:, 1]
-    n_cross[:, 1, 0], n_cross[:, 1, 2] = n[:, 2], -n[:, 0]
-    n_cross[:, 2, 0], n_cross[:, 2, 1] = -n[:, 1], n[:, 0]
-    d_f = (2.0 * (f0 - f90) * cos_t)[:, None, None] * nn - fphi[:, None, None] * n_cross
-    return np.concatenate([d_tau, d_f], axis=1)
+def _cross_matrix(n):
+    """[n]x (..., 3, 3), so that n x a = [n]x a."""
+    out = np.zeros(n.shape + (3,))
+    out[..., 0, 1], out[..., 0, 2] = -n[..., 2], n[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = n[..., 2], -n[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -n[..., 1], n[..., 0]
+    return out
 
 
 class _Problem:
-    """K independent subproblems (coil k's offset, a starting axis), normalised so that the desired
-    wrench has unit weighted norm and s = M^2 / m_max^2 lies in [0, 1]."""
+    """Subproblems (one coil's offset each, leading shape ...), normalised so that the desired wrench
+    has unit weighted norm and s = M^2 / m_max^2 lies in [0, 1], restricted to the weighted rows.
+
+    The unit-strength continuous wrench (``continuous_wrench_from_canonical``) is affine plus one
+    quadratic term in the axis a: g(a) = g0 + L a + e (n . a)^2, with
+    g0 = [0; f_rho_90 n], L = [(tau_rho_0 + tau_theta_90) n n^T - tau_theta_90 I; -f_phi_90 [n]x],
+    e = [0; (f_rho_0 - f_rho_90) n]; all three are scaled here into the residual space.
+    """
 
     def __init__(self, n, c, w_des, weights, m_max):
-        self.n, self.c = n, c
-        self.sqrt_q = np.sqrt(weights)
-        scale = np.linalg.norm(self.sqrt_q * w_des)
-        self.scale = scale
-        self.d = self.sqrt_q * w_des / scale
-        self.gain = self.sqrt_q * m_max**2 / scale  # maps g to the normalised residual space
+        rows = np.flatnonzero(weights > 0)
+        sqrt_q = np.sqrt(weights[rows])
+        scale = np.linalg.norm(sqrt_q * w_des[rows])
+        self.d = sqrt_q * w_des[rows] / scale
+        gain = sqrt_q * m_max**2 / scale
+        t0, t90, f0, f90, fphi = (np.asarray(v)[..., None, None] for v in
+                                  (c.tau_rho_0, c.tau_theta_90, c.f_rho_0, c.f_rho_90, c.f_phi_90))
+        nn = n[..., :, None] * n[..., None, :]
+        linear = np.concatenate([(t0 + t90) * nn - t90 * np.eye(3), -fphi * _cross_matrix(n)], axis=-2)
+        zero = np.zeros(n.shape)
+        self.n = n
+        self.g0 = np.concatenate([zero, f90[..., 0] * n], axis=-1)[..., rows] * gain
+        self.linear = linear[..., rows, :] * gain[:, None]
+        self.e = np.concatenate([zero, (f0 - f90)[..., 0] * n], axis=-1)[..., rows] * gain
+        self.e_n = self.e[..., :, None] * n[..., None, :]  # e n^T (..., R, 3)
 
-    def subset(self, index):
-        """The same problem restricted to subproblems ``index``."""
+    def take(self, index):
+        """The subproblems ``index`` of a problem with one leading dimension."""
         sub = object.__new__(_Problem)
-        sub.n, sub.c = self.n[index], _take(self.c, index)
-        sub.sqrt_q, sub.scale, sub.d, sub.gain = self.sqrt_q, self.scale, self.d, self.gain
+        sub.d = self.d
+        sub.n, sub.g0, sub.linear, sub.e, sub.e_n = (x[index] for x in (self.n, self.g0, self.linear, self.e, self.e_n))
         return sub
 
     def g(self, w):
-        return continuous_wrench_from_canonical(self.n, w, self.c) * self.gain
+        """Unit-strength wrenches (..., R) for axes w (..., 3), broadcasting against the subproblems."""
+        cos_t = np.sum(self.n * w, axis=-1)
+        return self.g0 + np.einsum("...rj,...j->...r", self.linear, w) + self.e * (cos_t * cos_t)[..., None]
 
     def cost(self, s, w):
         r = self.d - s[..., None] * self.g(w)
         return 0.5 * np.sum(r * r, axis=-1)
 
     def best_s(self, g):
-        """Clipped least-squares s in [0, 1] for the (normalised) unit wrenches g (..., 6)."""
-        den = np.einsum("...r,...r->...", g, g)
-        num = g @ self.d
-        return np.clip(np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0), 0.0, 1.0)
+        """Clipped least-squares s in [0, 1] for the (normalised) unit wrenches g (..., R)."""
+        return _clipped_ratio(g @ self.d, np.einsum("...r,...r->...", g, g))
+
+
+def _clipped_ratio(num, den):
+    """num / den clipped to [0, 1], and 0 where den = 0: the best s for g.d = num, g.g = den."""
+    ratio = np.divide(num, den, out=np.zeros(np.broadcast_shapes(np.shape(num), np.shape(den))), where=den > 0)
+    return np.minimum(np.maximum(ratio, 0.0), 1.0)
+
+
+def _tangent_basis(w):
+    """An orthonormal basis (K, 3, 2) of the planes perpendicular to the unit vectors w (K, 3), branch
+    free (Duff et al., "Building an orthonormal basis, revisited", JCGT 2017)."""
+    x, y, z = w[:, 0], w[:, 1], w[:, 2]
+    sign = np.copysign(1.0, z)
+    a = -1.0 / (sign + z)
+    b = x * y * a
+    basis = np.empty(w.shape + (2,))
+    basis[:, 0, 0], basis[:, 1, 0], basis[:, 2, 0] = 1.0 + sign * x * x * a, sign * b, -sign * x
+    basis[:, 0, 1], basis[:, 1, 1], basis[:, 2, 1] = b, sign + y * y * a, -y
+    return basis
 
 
 def _derivatives(problem, s, w):
-    """(tangent basis B (K,3,2), gradient (K,3), Hessian (K,3,3)) of the cost in (s, delta) at delta = 0."""
-    k = len(s)
-    n, c = problem.n, problem.c
-    eye2 = np.eye(2)
-    u, v = unit_rotation_basis(w)
-    basis = np.stack([u, v], axis=-1)  # (K, 3, 2), orthonormal, perpendicular to w
-    g = problem.g(w)
-    jac = _jacobian(n, w, c) * problem.gain[None, :, None]
-    g1 = jac @ basis  # (K, 6, 2): d g / d delta
-    # Second derivative of g(w(delta)), w(delta) = (w + B delta)/|w + B delta|, at delta = 0:
-    # only f_rho is quadratic in w (4 A (n.a)(n.b) n, A = (f0 - f90)/2), plus the retraction's -w.
-    nb = np.einsum("ki,kia->ka", n, basis)
-    curvature = np.zeros((k, 6))
-    curvature[:, 3:] = (2.0 * (c.f_rho_0 - c.f_rho_90))[:, None] * n
-    g2 = (curvature * problem.gain)[:, :, None, None] * (nb[:, None, :, None] * nb[:, None, None, :])
-    g2 = g2 - (jac @ w[:, :, None])[:, :, :, None] * eye2
+    """(tangent basis B (K,3,2), gradient (K,3), Hessian (K,3,3)) of the cost in (s, delta) at delta = 0,
+    with the axis w(delta) = (w + B delta)/|w + B delta|."""
+    basis = _tangent_basis(w)
+    n, e = problem.n, problem.e
+    cos_t = np.sum(n * w, axis=-1)
+    jac = problem.linear + (2.0 * cos_t)[:, None, None] * problem.e_n  # dg/da (K, R, 3)
+    jac_w = (jac @ w[:, :, None])[:, :, 0]
+    g = problem.g0 + jac_w - e * (cos_t * cos_t)[:, None]  # the quadratic term counted once
+    g1 = jac @ basis  # (K, R, 2): d g / d delta
     r = problem.d - s[:, None] * g
-    jr = np.concatenate([-g[:, :, None], -s[:, None, None] * g1], axis=2)  # (K, 6, 3)
-    grad = np.einsum("kri,kr->ki", jr, r)
-    hess = np.einsum("kri,krj->kij", jr, jr)
-    rg1 = -np.einsum("kr,kra->ka", r, g1)
+    jr = np.concatenate([-g[:, :, None], -s[:, None, None] * g1], axis=2)  # (K, R, 3)
+    jr_t = np.swapaxes(jr, 1, 2)
+    grad = (jr_t @ r[:, :, None])[:, :, 0]
+    hess = jr_t @ jr
+    # Second-order terms: d2 r / ds d delta = -g1, and r . d2 g / d delta2 with
+    # d2 g / d delta2 = 2 e (n.b_a)(n.b_b) (the quadratic term) - (dg/da) w delta_ab (the retraction).
+    rg1 = -(r[:, None, :] @ g1)[:, 0, :]
     hess[:, 0, 1:] += rg1
     hess[:, 1:, 0] += rg1
-    hess[:, 1:, 1:] += -s[:, None, None] * np.einsum("kr,krab->kab", r, g2)
+    nb = (n[:, None, :] @ basis)[:, 0, :]
+    er, rjw = np.sum(e * r, axis=-1), np.sum(r * jac_w, axis=-1)
+    hess[:, 1:, 1:] -= s[:, None, None] * (2.0 * er[:, None, None] * (nb[:, :, None] * nb[:, None, :])
+                                           - rjw[:, None, None] * np.eye(2))
     return basis, grad, hess
 
 
 def _newton(problem, s, w, max_iterations, tolerance):
-    """Projected Newton on (s, tangent coordinates of w) for every subproblem; returns
-    (s, w, cost, iterations) with ``iterations`` the most any subproblem took."""
+    """Projected Newton on (s, tangent coordinates of w) for every subproblem at once; returns
+    (s, w, cost, iterations) with ``iterations`` the most any subproblem took.
+
+    The backtracking (Armijo) line search tries all step lengths of _STEPS in one evaluation and keeps
+    the longest that passes; a subproblem that passes none, or stops improving, is done.
+    """
     s, w = s.copy(), w.copy()
     cost = problem.cost(s, w)
     active = np.ones(len(s), dtype=bool)
+    rows = np.arange(len(s))
     iterations = 0
     for _ in range(max_iterations):
-        index = np.flatnonzero(active)
-        if len(index) == 0:
+        basis, grad, hess = _derivatives(problem, s, w)
+        # Projection: s at a bound with the gradient pushing outward stays there.
+        if s.min() <= 0.0 or s.max() >= 1.0:
+            fixed = ((s <= 0.0) & (grad[:, 0] > 0)) | ((s >= 1.0) & (grad[:, 0] < 0))
+            hess[fixed, 0, :] = 0.0
+            hess[fixed, :, 0] = 0.0
+            hess[fixed, 0, 0] = 1.0
+            grad[fixed, 0] = 0.0
+        active &= np.sum(grad * grad, axis=-1) > tolerance**2  # projected gradient: stationary starts stop
+        if not active.any():
             break
         iterations += 1
-        sub = problem.subset(index)
-        si, wi, ci = s[index], w[index], cost[index]
-        basis, grad, hess = _derivatives(sub, si, wi)
-        # Projection: s at a bound with the gradient pushing outward stays there.
-        fixed = ((si <= 0.0) & (grad[:, 0] > 0)) | ((si >= 1.0) & (grad[:, 0] < 0))
-        hess[fixed, 0, :] = 0.0
-        hess[fixed, :, 0] = 0.0
-        hess[fixed, 0, 0] = 1.0
-        grad[fixed, 0] = 0.0
         values, vectors = np.linalg.eigh(hess)
-        floor = 1e-8 * np.maximum(np.max(np.abs(values), axis=-1, keepdims=True), 1e-12)
-        values = np.maximum(np.abs(values), floor)
-        step = -np.einsum("kij,kj,klj,kl->ki", vectors, 1.0 / values, vectors, grad)
-        turn = np.einsum("kia,ka->ki", basis, step[:, 1:])
-        # Backtracking (Armijo) line search on the projected step, halving where it fails.
-        accepted = np.zeros(len(index), dtype=bool)
-        new_s, new_w, new_cost = si.copy(), wi.copy(), ci.copy()
-        pending = np.arange(len(index))
-        for t in _STEPS:
-            s_try = np.clip(si[pending] + t * step[pending, 0], 0.0, 1.0)
-            w_try = wi[pending] + t * turn[pending]
-            w_try /= np.linalg.norm(w_try, axis=-1, keepdims=True)
-            c_try = sub.subset(pending).cost(s_try, w_try)
-            decrease = grad[pending, 0] * (s_try - si[pending]) + t * np.sum(grad[pending, 1:] * step[pending, 1:], axis=-1)
-            ok = c_try <= ci[pending] + _ARMIJO * decrease
-            rows = pending[ok]
-            new_s[rows], new_w[rows], new_cost[rows] = s_try[ok], w_try[ok], c_try[ok]
-            accepted[rows] = True
-            pending = pending[~ok]
-            if len(pending) == 0:
-                break
-        progress = ci - new_cost
-        s[index], w[index], cost[index] = new_s, new_w, new_cost
-        active[index] = accepted & (np.linalg.norm(grad, axis=-1) > tolerance) & (progress > tolerance**2)
+        values = np.abs(values)
+        values = np.maximum(values, 1e-8 * np.maximum(values[:, -1:], 1e-12))  # eigh sorts ascending
+        step = -(vectors @ ((grad[:, None, :] @ vectors)[:, 0, :] / values)[:, :, None])[:, :, 0]
+        turn = (basis @ step[:, 1:, None])[:, :, 0]
+        # All step lengths at once: (K, T).
+        s_try = np.clip(s[:, None] + _STEPS * step[:, 0:1], 0.0, 1.0)
+        w_try = w[:, None, :] + _STEPS[:, None] * turn[:, None, :]
+        w_try /= np.sqrt(np.sum(w_try * w_try, axis=-1))[:, :, None]
+        r_try = problem.d - s_try[:, :, None] * _broadcast_g(problem, w_try)
+        c_try = 0.5 * np.sum(r_try * r_try, axis=-1)
+        decrease = grad[:, 0:1] * (s_try - s[:, None]) + _STEPS * (grad[:, 1:] * step[:, 1:]).sum(axis=-1)[:, None]
+        ok = (c_try <= cost[:, None] + _ARMIJO * decrease) & active[:, None]
+        accepted = ok.any(axis=1)
+        pick = np.argmax(ok, axis=1)  # the longest passing step
+        new_cost = np.where(accepted, c_try[rows, pick], cost)
+        progress = cost - new_cost
+        s = np.where(accepted, s_try[rows, pick], s)
+        w = np.where(accepted[:, None], w_try[rows, pick], w)
+        cost = new_cost
+        active &= accepted & (progress > tolerance**2)
         best = np.argmin(cost)
         if cost[best] < tolerance**2:
             break  # an exact fit: nothing can do better
         if not active[best]:
             # The best start has converged. A start still converging stops once it is above the best by
             # more than three times its last improvement (it will not overtake at that pace).
-            slow = cost[index] - 3.0 * progress > cost[best]
-            active[index[slow]] = False
+            active &= cost - 3.0 * progress <= cost[best]
     return s, w, cost, iterations
+
+
+def _broadcast_g(problem, w):
+    """g for axes w (K, T, 3): T trial axes per subproblem."""
+    cos_t = np.einsum("ki,kti->kt", problem.n, w)
+    return (problem.g0[:, None, :] + np.einsum("krj,ktj->ktr", problem.linear, w)
+            + problem.e[:, None, :] * (cos_t * cos_t)[..., None])
 
 
 def _validate(p_W, w_des, coil_positions, m_max, weights):
@@ -252,51 +288,57 @@ def allocation_starts(n, c, w_des, weights, m_max):
     in the axis and the lowest grid points often lie outside the best basin, so starts are basins,
     not just low values.
     """
-    num_coils = len(n)
-    cand = _CANDIDATES
-    grid = _Problem(n[:, None, :], type(c)(*(np.asarray(v)[:, None] for v in c)), w_des, weights, m_max)
-    g = grid.g(cand[None, :, :])  # (N, D, 6), broadcast over coils and axes
-    s_grid = grid.best_s(g)
-    r = grid.d - s_grid[..., None] * g
-    costs = 0.5 * np.einsum("nkr,nkr->nk", r, r)
-    coil_of = np.repeat(np.arange(num_coils), len(cand))
-    s_all, w_all = s_grid.reshape(-1), np.tile(cand, (num_coils, 1))
-    off = s_all.reshape(costs.shape) <= 0.0  # flat regions where the coil cannot help (M = 0)
-    is_min = (costs <= np.min(costs[:, _NEIGHBOURS], axis=2)) & ~off
-    ranked = np.where(is_min, costs, np.inf)
-    order = np.argsort(ranked, axis=1, kind="stable")
-    per_coil = order[:, :STARTS_PER_COIL]  # the paper's two starts per coil, as basins
-    chosen = (np.arange(num_coils)[:, None] * len(cand) + per_coil).reshape(-1)
-    remaining = np.isfinite(ranked.reshape(-1))
-    remaining[chosen] = False
-    rest = np.flatnonzero(remaining)
-    extra = rest[np.argsort(ranked.reshape(-1)[rest], kind="stable")[:EXTRA_STARTS]]
-    index = np.concatenate([chosen, extra])
-    index = index[np.isfinite(ranked.reshape(-1)[index])]
-    if len(index) == 0:
+    return _starts(_Problem(n, c, w_des, weights, m_max))
+
+
+def _starts(grid):
+    """``allocation_starts`` for the per-coil problem ``grid`` (N subproblems)."""
+    cand, n = _CANDIDATES, grid.n
+    cos_t = n @ cand.T  # (N, D)
+    g = grid.g0[:, :, None] + grid.linear @ cand.T + grid.e[:, :, None] * (cos_t * cos_t)[:, None, :]  # (N, R, D)
+    num = np.einsum("r,nrd->nd", grid.d, g)
+    den = np.einsum("nrd,nrd->nd", g, g)
+    s_grid = _clipped_ratio(num, den)
+    costs = 0.5 * (grid.d @ grid.d - 2.0 * s_grid * num + s_grid * s_grid * den)  # (N, D)
+    # Local minima of the grid, except flat regions where the coil cannot help (M = 0).
+    is_min = (costs <= np.take(costs, _NEIGHBOURS_T, axis=1).min(axis=1)) & (s_grid > 0.0)
+    coil, axis = np.nonzero(is_min)
+    if len(coil) == 0:
         return None
-    return coil_of[index], s_all[index], w_all[index]
+    cost = costs[coil, axis]
+    order = np.lexsort((axis, cost, coil))  # by coil, then cost (ties: grid order)
+    rank = np.arange(len(order)) - np.searchsorted(coil[order], coil[order])  # rank within its coil
+    chosen = order[rank < STARTS_PER_COIL]  # the paper's two starts per coil, as basins
+    rest = order[rank >= STARTS_PER_COIL]
+    rest = rest[np.lexsort((coil[rest] * len(cand) + axis[rest], cost[rest]))][:EXTRA_STARTS]
+    index = np.concatenate([chosen, rest])
+    return coil[index], s_grid[coil[index], axis[index]], cand[axis[index]]
 
 
 def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, weights=np.ones(6),
-             canonical=None, max_iterations=30, tolerance=1e-10):
+             canonical=None, max_iterations=30, tolerance=1e-8):
     """The paper's allocation (Eq. 17) with the continuous model: see the module docstring.
 
     ``p_W`` [m] the object centre, ``w_des`` [tau; f] [N m, N] (world, about the object centre),
     ``coil_positions`` (N, 3) [m], object ``radius`` [m] and ``conductivity`` [S/m], rotation
     ``freq_hz``, strength bound ``m_max`` [A m^2], ``weights`` the diagonal of Q (6). Returns an
     Allocation; a zero (weighted) desired wrench gives M = 0. Deterministic; never NaN.
+    A Newton start stops after ``max_iterations``, or when the gradient norm falls below ``tolerance``
+    or its cost decrease below ``tolerance``^2 (both in the normalised problem, where the desired
+    wrench has unit weighted norm: the default leaves a relative residual of order 1e-16 on a
+    feasible request).
     """
     p_W, w_des, coils, weights = _validate(p_W, w_des, coil_positions, m_max, weights)
     if np.linalg.norm(np.sqrt(weights) * w_des) < NEGLIGIBLE_WRENCH:
         return _off(len(coils), float(np.sum(weights * w_des**2)))
     n, c = _unit_canonical(p_W - coils, radius, conductivity, freq_hz, canonical)
     num_coils = len(coils)
-    starts = allocation_starts(n, c, w_des, weights, m_max)
+    per_coil = _Problem(n, c, w_des, weights, m_max)
+    starts = _starts(per_coil)
     if starts is None:  # no coil can push towards w_des: switch off
         return _off(num_coils, float(np.sum(weights * w_des**2)))
     coil_of, s0, w0 = starts
-    problem = _Problem(n[coil_of], _take(c, coil_of), w_des, weights, m_max)
+    problem = per_coil.take(coil_of)
     s, w, cost, iterations = _newton(problem, s0, w0, max_iterations, tolerance)
     best = int(np.argmin(cost))
     coil = int(coil_of[best])

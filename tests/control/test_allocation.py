@@ -152,3 +152,45 @@ def test_vanishing_requests_are_finite():
     for scale in (1e-200, 1e-160, 1e-140):
         result = allocate([0.02, 0.0, -0.03], np.array([0, 0, 1, 2, -1, 0]) * scale, COILS, R, SIGMA, F, M_MAX, PLANAR)
         check_bounds(result)
+
+
+def test_newton_derivatives_match_finite_differences():
+    """The solver's closed-form gradient and Hessian in (s, tangent coordinates of the axis) against
+    central differences of its own cost along w(delta) = (w + B delta)/|w + B delta|."""
+    from drake_eddy.control.allocation import _derivatives, _Problem, _unit_canonical
+
+    rng = np.random.default_rng(7)
+    for weights in WEIGHTS.values():
+        p = random_position(rng)
+        w_des = rng.normal(size=6) * np.array([3e-6] * 3 + [3e-5] * 3)
+        n, c = _unit_canonical(p - COILS, R, SIGMA, F, None)
+        problem = _Problem(n, c, w_des, weights, M_MAX)
+        s = rng.uniform(0.2, 0.8, size=4)
+        w = rng.normal(size=(4, 3))
+        w /= np.linalg.norm(w, axis=1, keepdims=True)
+        basis, grad, hess = _derivatives(problem, s, w)
+
+        def cost(x):  # x (4, 3) = (s, delta)
+            a = w + np.einsum("kia,ka->ki", basis, x[:, 1:])
+            return problem.cost(x[:, 0], a / np.linalg.norm(a, axis=1, keepdims=True))
+
+        h = 1e-5
+        x0 = np.column_stack([s, np.zeros((4, 2))])
+        for i in range(3):
+            dx = np.zeros((4, 3))
+            dx[:, i] = h
+            np.testing.assert_allclose(grad[:, i], (cost(x0 + dx) - cost(x0 - dx)) / (2 * h), rtol=1e-6, atol=1e-9)
+            for j in range(3):
+                dy = np.zeros((4, 3))
+                dy[:, j] = h
+                fd = (cost(x0 + dx + dy) - cost(x0 + dx - dy) - cost(x0 - dx + dy) + cost(x0 - dx - dy)) / (4 * h * h)
+                np.testing.assert_allclose(hess[:, i, j], fd, rtol=1e-4, atol=1e-6)
+
+
+def test_tangent_basis_is_orthonormal_everywhere():
+    from drake_eddy.control.allocation import _tangent_basis
+
+    w = np.vstack([fibonacci_sphere(500), [[0, 0, 1.0], [0, 0, -1.0], [1.0, 0, 0.0], [0, 1.0, -0.0]]])
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    frame = np.concatenate([_tangent_basis(w), w[:, :, None]], axis=2)  # columns u, v, w
+    np.testing.assert_allclose(np.swapaxes(frame, 1, 2) @ frame, np.broadcast_to(np.eye(3), frame.shape), atol=1e-14)
