@@ -138,12 +138,12 @@ class _Problem:
 
     def g(self, w):
         """Unit-strength wrenches (..., R) for axes w (..., 3), broadcasting against the subproblems."""
-        cos_t = np.sum(self.n * w, axis=-1)
+        cos_t = (self.n * w).sum(-1)
         return self.g0 + np.einsum("...rj,...j->...r", self.linear, w) + self.e * (cos_t * cos_t)[..., None]
 
     def cost(self, s, w):
         r = self.d - s[..., None] * self.g(w)
-        return 0.5 * np.sum(r * r, axis=-1)
+        return 0.5 * (r * r).sum(-1)
 
     def best_s(self, g):
         """Clipped least-squares s in [0, 1] for the (normalised) unit wrenches g (..., R)."""
@@ -174,7 +174,7 @@ def _derivatives(problem, s, w):
     with the axis w(delta) = (w + B delta)/|w + B delta|."""
     basis = _tangent_basis(w)
     n, e = problem.n, problem.e
-    cos_t = np.sum(n * w, axis=-1)
+    cos_t = (n * w).sum(-1)
     jac = problem.linear + (2.0 * cos_t)[:, None, None] * problem.e_n  # dg/da (K, R, 3)
     jac_w = (jac @ w[:, :, None])[:, :, 0]
     g = problem.g0 + jac_w - e * (cos_t * cos_t)[:, None]  # the quadratic term counted once
@@ -190,7 +190,7 @@ def _derivatives(problem, s, w):
     hess[:, 0, 1:] += rg1
     hess[:, 1:, 0] += rg1
     nb = (n[:, None, :] @ basis)[:, 0, :]
-    er, rjw = np.sum(e * r, axis=-1), np.sum(r * jac_w, axis=-1)
+    er, rjw = (e * r).sum(-1), (r * jac_w).sum(-1)
     hess[:, 1:, 1:] -= s[:, None, None] * (2.0 * er[:, None, None] * (nb[:, :, None] * nb[:, None, :])
                                            - rjw[:, None, None] * np.eye(2))
     return basis, grad, hess
@@ -217,7 +217,7 @@ def _newton(problem, s, w, max_iterations, tolerance):
             hess[fixed, :, 0] = 0.0
             hess[fixed, 0, 0] = 1.0
             grad[fixed, 0] = 0.0
-        active &= np.sum(grad * grad, axis=-1) > tolerance**2  # projected gradient: stationary starts stop
+        active &= (grad * grad).sum(-1) > tolerance**2  # projected gradient: stationary starts stop
         if not active.any():
             break
         iterations += 1
@@ -227,11 +227,11 @@ def _newton(problem, s, w, max_iterations, tolerance):
         step = -(vectors @ ((grad[:, None, :] @ vectors)[:, 0, :] / values)[:, :, None])[:, :, 0]
         turn = (basis @ step[:, 1:, None])[:, :, 0]
         # All step lengths at once: (K, T).
-        s_try = np.clip(s[:, None] + _STEPS * step[:, 0:1], 0.0, 1.0)
+        s_try = np.minimum(np.maximum(s[:, None] + _STEPS * step[:, 0:1], 0.0), 1.0)
         w_try = w[:, None, :] + _STEPS[:, None] * turn[:, None, :]
-        w_try /= np.sqrt(np.sum(w_try * w_try, axis=-1))[:, :, None]
+        w_try /= np.sqrt((w_try * w_try).sum(-1))[:, :, None]
         r_try = problem.d - s_try[:, :, None] * _broadcast_g(problem, w_try)
-        c_try = 0.5 * np.sum(r_try * r_try, axis=-1)
+        c_try = 0.5 * (r_try * r_try).sum(-1)
         decrease = grad[:, 0:1] * (s_try - s[:, None]) + _STEPS * (grad[:, 1:] * step[:, 1:]).sum(axis=-1)[:, None]
         ok = (c_try <= cost[:, None] + _ARMIJO * decrease) & active[:, None]
         accepted = ok.any(axis=1)

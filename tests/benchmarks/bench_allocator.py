@@ -52,25 +52,27 @@ def slsqp(p, w_des):
     return best
 
 
-def best_time(solve, cases, repeats):
-    """(per-case results, per-case best wall time of ``repeats`` runs) of ``solve(p, w_des)``, each
-    method in its own loop so that neither runs with the other's data in the caches."""
-    times = np.full(len(cases), np.inf)
-    results = []
-    for k in range(repeats):
-        for i, (p, w_des) in enumerate(cases):
-            start = time.perf_counter()
-            result = solve(p, w_des)
-            times[i] = min(times[i], time.perf_counter() - start)
-            if k == 0:
-                results.append(result)
-    return results, times
+def best_times(solvers, cases, rounds):
+    """Per solver: (per-case results, per-case best wall time). Each round runs every solver over all
+    cases in its own loop (so none runs with another's data in the caches), and the rounds alternate
+    the solvers so that a drift in the machine's speed reaches all of them alike."""
+    times = [np.full(len(cases), np.inf) for _ in solvers]
+    results = [[] for _ in solvers]
+    for k in range(rounds):
+        for solve, best, out in zip(solvers, times, results):
+            for i, (p, w_des) in enumerate(cases):
+                start = time.perf_counter()
+                result = solve(p, w_des)
+                best[i] = min(best[i], time.perf_counter() - start)
+                if k == 0:
+                    out.append(result)
+    return list(zip(results, times))
 
 
 def test_allocator_against_slsqp():
     cases = list(problems(100))
-    ours, ours_t = best_time(lambda p, w_des: allocate(p, w_des, COILS, R, SIGMA, F, M_MAX, WEIGHTS), cases, 5)
-    theirs_r, theirs_t = best_time(slsqp, cases, 2)
+    (ours, ours_t), (theirs_r, theirs_t) = best_times(
+        [lambda p, w_des: allocate(p, w_des, COILS, R, SIGMA, F, M_MAX, WEIGHTS), slsqp], cases, rounds=3)
     ours_r = [a.residual for a in ours]
     scales = [np.sum(WEIGHTS * w_des**2) for _, w_des in cases]
     ours_r, theirs_r, scales = map(np.array, (ours_r, theirs_r, scales))
