@@ -261,19 +261,24 @@ def true_radius(scenario, t):
 
 def estimate_summary(scenario, data):
     """Final estimate, truth, the time the radius estimate first comes within 2% of the truth and the
-    time after which it stays there (both from the last radius step, if any; None: never)."""
+    time after which it stays there (both from the last radius step, if any; None: never); from that
+    first time on, the fraction of the time it is within 2% and its largest relative error."""
     t, estimate = data["object_parameters_t"], data["object_parameters"]
     truth = true_radius(scenario, t)
     start = scenario.object.radius_step_time or 0.0
-    inside = np.abs(estimate[:, 0] - truth) <= 0.02 * truth
+    relative = estimate[:, 0] / truth - 1.0
+    inside = np.abs(relative) <= 0.02
     after = t >= start
     settled = None
     if inside[-1] and np.any(after):
         outside = np.flatnonzero(after & ~inside)
         settled = float(t[outside[-1] + 1] - start) if len(outside) else float(t[after][0] - start)
     first = np.flatnonzero(after & inside)
+    since = slice(first[0], None) if len(first) else slice(0, 0)
     return {"radius_final_m": float(estimate[-1, 0]), "radius_true_m": float(truth[-1]),
             "time_to_2pct_s": settled, "time_to_2pct_first_s": float(t[first[0]] - start) if len(first) else None,
+            "fraction_within_2pct_after_first": float(np.mean(inside[since])) if len(first) else None,
+            "radius_error_max_after_first": float(np.max(np.abs(relative[since]))) if len(first) else None,
             "conductivity_final": float(estimate[-1, 1]),
             "conductivity_true": float(object_parameters(scenario)[1])}
 

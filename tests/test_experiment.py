@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from drake_eddy import cli
 from drake_eddy.experiment import run_experiment, yaw_of_quaternions
@@ -45,3 +46,20 @@ def test_yaw_of_quaternions():
     yaw = np.array([0.3, -2.0, 3.0])
     q = np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], axis=-1)
     np.testing.assert_allclose(yaw_of_quaternions(q), yaw)
+
+
+def test_estimate_summary_times_and_excursions():
+    """A radius estimate that enters the 2% band at 10 s, leaves it (to +5%) from 20 to 30 s and returns:
+    first entry 10 s, settled from 30 s, within 2% for 3/4 of the time since 10 s, largest error 5%."""
+    from drake_eddy.experiment import estimate_summary
+
+    scenario = load_scenario("diagrams/square.yaml", "SquareCopperAdaptive")  # true radius 20 mm, no step
+    t = np.arange(0.0, 50.0, 0.5)
+    radius = np.where(t < 10.0, 0.03, np.where((t >= 20.0) & (t < 30.0), 0.021, 0.0201))
+    data = {"object_parameters_t": t, "object_parameters": np.column_stack([radius, np.full(t.shape, 5.8e7)])}
+    summary = estimate_summary(scenario, data)
+    assert summary["radius_true_m"] == 0.02
+    assert summary["time_to_2pct_first_s"] == 10.0
+    assert summary["time_to_2pct_s"] == 30.0
+    assert summary["fraction_within_2pct_after_first"] == 0.75
+    assert summary["radius_error_max_after_first"] == pytest.approx(0.05)
