@@ -194,3 +194,21 @@ def test_tangent_basis_is_orthonormal_everywhere():
     w /= np.linalg.norm(w, axis=1, keepdims=True)
     frame = np.concatenate([_tangent_basis(w), w[:, :, None]], axis=2)  # columns u, v, w
     np.testing.assert_allclose(np.swapaxes(frame, 1, 2) @ frame, np.broadcast_to(np.eye(3), frame.shape), atol=1e-14)
+
+
+@pytest.mark.parametrize("weights", WEIGHTS, ids=list(WEIGHTS))
+def test_solver_form_of_the_model_is_the_continuous_model(weights):
+    """The solver's g0 + L a + e (n.a)^2 on the weighted rows is the continuous model's wrench at M = 1,
+    scaled into the normalised residual space."""
+    from drake_eddy.control.allocation import _Problem, _unit_canonical
+
+    rng = np.random.default_rng(11)
+    q = WEIGHTS[weights]
+    p, w_des = random_position(rng), rng.normal(size=6)
+    n, c = _unit_canonical(p - COILS, R, SIGMA, F, None)
+    problem = _Problem(n, c, w_des, q, M_MAX)
+    axes = fibonacci_sphere(4 * 50).reshape(4, 50, 3).transpose(1, 0, 2)  # 50 axes per coil
+    rows = q > 0
+    scale = M_MAX**2 * np.sqrt(q[rows]) / np.linalg.norm(np.sqrt(q) * w_des)
+    model = continuous_wrench_from_canonical(n, axes, c)[..., rows] * scale
+    np.testing.assert_allclose(problem.g(axes), model, rtol=1e-12, atol=1e-12 * np.abs(model).max())
