@@ -1,13 +1,14 @@
 """The simulated rig as one Diagram: plant, coils, eddy-current wrench, water drag and the camera."""
 
 import numpy as np
-from pydrake.geometry import MakeRenderEngineVtk, MeshcatVisualizer, MeshcatVisualizerParams, RenderEngineVtkParams
+from pydrake.geometry import (ColorRenderCamera, DepthRenderCamera, MakeRenderEngineVtk, MeshcatVisualizer,
+                              MeshcatVisualizerParams, RenderCameraCore, RenderEngineVtkParams)
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.common.value import Value
 from pydrake.systems.primitives import ZeroOrderHold
-from pydrake.systems.sensors import ImageRgba8U, RgbdSensor
+from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 
 from drake_eddy.physics.anisotropic import EquivalentEllipsoid
 from drake_eddy.physics.bodies import PAPER_OBJECTS
@@ -53,13 +54,39 @@ def wrench_model_of(scenario):
     return "anisotropic", EquivalentEllipsoid.of_cylinder(d["radius"], d["length"])
 
 
+VTK_PRINCIPAL_POINT_OFFSET_PX = -0.5
+"""Where RenderEngineVtk (Drake 1.58) draws the principal point, relative to its CameraInfo's
+(center_x, center_y), in OpenCV's pixel convention (integer coordinates at pixel centres), in both
+axes: measured by tests/stations/test_sim_station.py, which fails if a Drake release changes it (the
+subject of Drake's pull request #10190)."""
+
+
+def _shifted_core(core, offset_px):
+    info = core.intrinsics()
+    shifted = CameraInfo(info.width(), info.height(), info.focal_x(), info.focal_y(),
+                         info.center_x() + offset_px, info.center_y() + offset_px)
+    return RenderCameraCore(core.renderer_name(), shifted, core.clipping(), core.sensor_pose_in_camera_body())
+
+
+def vtk_cameras(camera_config):
+    """(ColorRenderCamera, DepthRenderCamera) of a Drake CameraConfig for RenderEngineVtk, with the
+    intrinsics given to the renderer shifted by -VTK_PRINCIPAL_POINT_OFFSET_PX so that the rendered
+    image has the CameraInfo the config declares: the images are then those of an ideal camera with the
+    intrinsics the estimator is given, as a calibrated camera's are on the rig."""
+    color, depth = camera_config.MakeCameras()
+    shift = -VTK_PRINCIPAL_POINT_OFFSET_PX
+    return (ColorRenderCamera(_shifted_core(color.core(), shift), color.show_window()),
+            DepthRenderCamera(_shifted_core(depth.core(), shift), depth.depth_range()))
+
+
 def add_rendered_camera(builder, station_plant, camera_config):
-    """Adds RenderEngineVtk, an RgbdSensor from a Drake CameraConfig and a zero-order hold sampling its
-    colour image every 1/fps s (only colour is rendered); returns the hold, whose output is the image."""
+    """Adds RenderEngineVtk, an RgbdSensor from a Drake CameraConfig (``vtk_cameras``) and a zero-order
+    hold sampling its colour image every 1/fps s (only colour is rendered); returns the hold, whose
+    output is the image."""
     scene_graph = station_plant.scene_graph
     if not scene_graph.HasRenderer(camera_config.renderer_name):
         scene_graph.AddRenderer(camera_config.renderer_name, MakeRenderEngineVtk(RenderEngineVtkParams()))
-    color, depth = camera_config.MakeCameras()
+    color, depth = vtk_cameras(camera_config)
     sensor = builder.AddNamedSystem("camera", RgbdSensor(
         scene_graph.world_frame_id(), camera_config.X_PB.GetDeterministicValue(), color, depth))
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())

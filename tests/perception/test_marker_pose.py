@@ -57,7 +57,7 @@ def test_pose_error_on_rendered_frames_across_the_tank():
     errors = np.array(errors)
     print(f"\nrendered 640x480: in-plane position error mean {errors[:, 0].mean() * 1e3:.3f} mm, "
           f"max {errors[:, 0].max() * 1e3:.3f} mm; yaw error mean {errors[:, 1].mean():.3f} deg, max {errors[:, 1].max():.3f} deg")
-    assert errors[:, 0].max() < 1e-3  # sub-millimetre in-plane
+    assert errors[:, 0].max() < 0.25e-3  # sub-millimetre in-plane (0.74 mm without the renderer's half-pixel compensation)
     assert errors[:, 1].max() < 1.0  # sub-degree yaw
 
 

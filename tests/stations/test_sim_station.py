@@ -148,5 +148,51 @@ def test_rendered_camera_shows_the_marker_where_the_pose_says(xy, yaw_deg):
     tip = project(scenario.sensor.camera, X_WM.multiply([0.02, 0, 0]))
     seen = corners[1] - corners[0]
     expected = tip - project(scenario.sensor.camera, X_WM.translation())
-    angle = np.degrees(np.arccos(seen @ expected / np.linalg.norm(seen) / np.linalg.norm(expected)))
+    angle = np.degrees(np.arccos(np.clip(seen @ expected / np.linalg.norm(seen) / np.linalg.norm(expected), -1.0, 1.0)))
     assert angle < 2.0
+
+
+def lit_centre(color_camera):
+    """(x, y) midpoint of the lit pixel range [OpenCV pixel coordinates] of a 20 mm white plate 0.5 m
+    ahead on the optical axis, rendered by RenderEngineVtk with ``color_camera``. The plate has hard
+    edges, so a pixel is lit when its centre falls on it: the midpoint is where the renderer puts the
+    optical axis."""
+    from pydrake.geometry import (Box, GeometryId, MakeRenderEngineVtk, PerceptionProperties, RenderEngineVtkParams,
+                                  RenderLabel, Rgba)
+    from pydrake.math import RigidTransform
+    from pydrake.systems.sensors import ImageRgba8U
+
+    engine = MakeRenderEngineVtk(RenderEngineVtkParams(default_clear_color=[0, 0, 0]))
+    props = PerceptionProperties()
+    props.AddProperty("phong", "diffuse", Rgba(1, 1, 1, 1))
+    props.AddProperty("label", "id", RenderLabel(1))
+    X_CS = color_camera.core().sensor_pose_in_camera_body()
+    engine.RegisterVisual(GeometryId.get_new_id(), Box(0.02, 0.02, 1e-3), props, X_CS.multiply(RigidTransform([0, 0, 0.5])),
+                          False)
+    engine.UpdateViewpoint(X_CS)
+    info = color_camera.core().intrinsics()
+    image = ImageRgba8U(info.width(), info.height())
+    engine.RenderColorImage(color_camera, image)
+    ys, xs = np.nonzero(np.asarray(image.data)[:, :, 0] > 0)
+    return 0.5 * (xs.min() + xs.max()), 0.5 * (ys.min() + ys.max())
+
+
+def test_rendered_camera_has_the_declared_principal_point():
+    """RenderEngineVtk draws the optical axis VTK_PRINCIPAL_POINT_OFFSET_PX from its CameraInfo's centre
+    (this fails if a Drake release changes that); the sim station's cameras compensate, so the rendered
+    image has the intrinsics the scenario declares."""
+    from pydrake.geometry import ClippingRange, ColorRenderCamera, RenderCameraCore
+    from pydrake.math import RigidTransform
+    from pydrake.systems.sensors import CameraInfo
+
+    from drake_eddy.stations.sim_station import VTK_PRINCIPAL_POINT_OFFSET_PX, vtk_cameras
+
+    for centre in [(319.5, 239.5), (300.0, 250.0)]:
+        info = CameraInfo(640, 480, 579.4, 579.4, *centre)
+        raw = ColorRenderCamera(RenderCameraCore("vtk", info, ClippingRange(0.01, 10.0), RigidTransform()), False)
+        assert lit_centre(raw) == (centre[0] + VTK_PRINCIPAL_POINT_OFFSET_PX, centre[1] + VTK_PRINCIPAL_POINT_OFFSET_PX)
+    config = load_scenario("diagrams/square.yaml", "SquareCopperCamera").sensor.camera
+    declared = config.MakeCameras()[0].core().intrinsics()
+    color, depth = vtk_cameras(config)
+    assert lit_centre(color) == (declared.center_x(), declared.center_y())
+    assert depth.core().intrinsics().center_x() == color.core().intrinsics().center_x()
