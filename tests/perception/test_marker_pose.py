@@ -45,18 +45,26 @@ def yaw(X):
 
 def test_pose_error_on_rendered_frames_across_the_tank():
     detector = make_detector(MARKER_DICTIONARY)
-    errors = []
+    errors, pnp_errors = [], []
     for x, y, yaw_deg in [(-0.22, -0.13, 0), (0, 0, 37), (0.22, 0.13, -100), (-0.22, 0.13, 170), (0.22, -0.13, 60),
                           (0.1, 0.0, -30)]:
         image, X_WM, info, X_WC = rendered(x, y, yaw_deg)
-        result, reason = estimate_marker_pose(image, detector, MARKER_ID, MARKER_SIDE_M, camera_matrix_from_info(info),
-                                              np.zeros(5), X_WC, plane_z=marker_height())
+        K = camera_matrix_from_info(info)
+        result, reason = estimate_marker_pose(image, detector, MARKER_ID, MARKER_SIDE_M, K, np.zeros(5), X_WC,
+                                              plane_z=marker_height())
         assert result is not None, reason
         d = result.X_WM.translation() - X_WM.translation()
         errors.append([np.linalg.norm(d[:2]), abs(np.degrees((yaw(result.X_WM) - yaw(X_WM) + np.pi) % (2 * np.pi) - np.pi))])
-    errors = np.array(errors)
+        pnp, _ = estimate_marker_pose(image, detector, MARKER_ID, MARKER_SIDE_M, K, np.zeros(5), X_WC)  # for the record
+        if pnp is not None:
+            d = pnp.X_WM.translation() - X_WM.translation()
+            pnp_errors.append([np.linalg.norm(d[:2]), abs(d[2])])
+    errors, pnp_errors = np.array(errors), np.array(pnp_errors)
     print(f"\nrendered 640x480: in-plane position error mean {errors[:, 0].mean() * 1e3:.3f} mm, "
-          f"max {errors[:, 0].max() * 1e3:.3f} mm; yaw error mean {errors[:, 1].mean():.3f} deg, max {errors[:, 1].max():.3f} deg")
+          f"max {errors[:, 0].max() * 1e3:.3f} mm; yaw error mean {errors[:, 1].mean():.3f} deg, max {errors[:, 1].max():.3f} deg"
+          f"\nPnP alone (no plane constraint), {len(pnp_errors)} of 6 poses: in-plane mean {pnp_errors[:, 0].mean() * 1e3:.2f} mm, "
+          f"max {pnp_errors[:, 0].max() * 1e3:.2f} mm; depth mean {pnp_errors[:, 1].mean() * 1e3:.2f} mm, "
+          f"max {pnp_errors[:, 1].max() * 1e3:.2f} mm")
     assert errors[:, 0].max() < 0.25e-3  # sub-millimetre in-plane (0.74 mm without the renderer's half-pixel compensation)
     assert errors[:, 1].max() < 1.0  # sub-degree yaw
 
