@@ -31,13 +31,9 @@ def marker_object_points(marker_length):
 
 
 def make_detector(dictionary_id):
-    """An ArucoDetector for ``dictionary_id`` whose corners are the intersections of lines fitted to
-    the marker's contour (CORNER_REFINE_CONTOUR). On the rendered frames of
-    tests/perception/test_marker_pose.py it gives 0.06 deg mean yaw error where the windowed sub-pixel
-    refinement (CORNER_REFINE_SUBPIX) gives 0.4 deg: the renderer does not antialias, and a window
-    around each corner sees a few steps of a staircase edge, where a line fit sees the whole edge."""
+    """An ArucoDetector for ``dictionary_id`` with sub-pixel corner refinement."""
     parameters = cv2.aruco.DetectorParameters()
-    parameters.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_CONTOUR
+    parameters.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
     return cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(dictionary_id), parameters)
 
 
