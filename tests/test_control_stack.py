@@ -90,3 +90,18 @@ def test_every_square_scenario_builds_a_closed_loop():
 def test_block_u_reference_duration():
     trajectory = make_trajectory(load_scenario(SQUARE, "BlockUCopper").trajectory)
     assert trajectory.duration / 60 == pytest.approx(72, rel=0.05)
+
+
+def test_yaw_loop_settles_after_the_start(tmp_path):
+    """The start's yaw transient dies out: mean heading error over 20-40 s of SquareCopper (ideal sensor)
+    below 0.05 deg. It was 0.09 deg when the pose smoother's yaw rate lagged (yaw acceleration noise
+    1e-7), which with the rendered camera grew into a 1 deg oscillation within a minute."""
+    from drake_eddy.experiment import tracking_errors
+
+    scenario = load_scenario(SQUARE, "SquareCopper", "duration: 40.0")
+    out = tmp_path / "run"
+    run_experiment(scenario, out, progress=False)
+    t, _, heading, _ = tracking_errors(scenario, dict(np.load(out / "log.npz")))
+    late = np.degrees(heading[t >= 20.0]).mean()
+    print(f"\nSquareCopper 20-40 s: mean heading error {late:.3f} deg")
+    assert late < 0.05

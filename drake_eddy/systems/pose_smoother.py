@@ -32,11 +32,14 @@ class PoseSmoother(LeafSystem):
     Model: white-noise acceleration of spectral density ``acceleration_noise`` [m^2 s^-3] (and
     ``yaw_acceleration_noise`` [rad^2 s^-3]); measurement noise ``position_noise_m`` [m] and
     ``yaw_noise_rad`` [rad]. Updates every ``period`` [s]. The first valid frame initialises the pose with
-    zero velocity.
+    zero velocity. The default yaw acceleration noise puts the filter's yaw bandwidth near 3 rad/s
+    (with 2 mrad at 30 Hz), ten times the controller's yaw bandwidth: at 1e-7 (about 0.9 rad/s) the
+    lag of its yaw rate left the yaw loop ringing, and with the camera's angle-dependent yaw errors
+    the ringing grew (tests/test_control_stack.py).
     """
 
     def __init__(self, p_MBo=(0.0, 0.0, 0.0), period=1.0 / 30.0, position_noise_m=2e-4, yaw_noise_rad=2e-3,
-                 acceleration_noise=1e-9, yaw_acceleration_noise=1e-7, gate=25.0, reacquire_after=1.0):
+                 acceleration_noise=1e-9, yaw_acceleration_noise=1e-5, gate=25.0, reacquire_after=1.0):
         super().__init__()
         values = dict(period=period, position_noise_m=position_noise_m, yaw_noise_rad=yaw_noise_rad,
                       acceleration_noise=acceleration_noise, yaw_acceleration_noise=yaw_acceleration_noise,
