@@ -137,9 +137,13 @@ class _Problem:
         return sub
 
     def g(self, w):
-        """Unit-strength wrenches (..., R) for axes w (..., 3), broadcasting against the subproblems."""
-        cos_t = (self.n * w).sum(-1)
-        return self.g0 + np.einsum("...rj,...j->...r", self.linear, w) + self.e * (cos_t * cos_t)[..., None]
+        """Unit-strength wrenches of the K subproblems: (K, R) for one axis each, w (K, 3), or (K, T, R)
+        for T trial axes each, w (K, T, 3)."""
+        trials = w if w.ndim == 3 else w[:, None, :]
+        cos_t = np.einsum("ki,kti->kt", self.n, trials)
+        g = (self.g0[:, None, :] + np.einsum("krj,ktj->ktr", self.linear, trials)
+             + self.e[:, None, :] * (cos_t * cos_t)[..., None])
+        return g if w.ndim == 3 else g[:, 0, :]
 
     def cost(self, s, w):
         r = self.d - s[..., None] * self.g(w)
@@ -230,7 +234,7 @@ def _newton(problem, s, w, max_iterations, tolerance):
         s_try = np.minimum(np.maximum(s[:, None] + _STEPS * step[:, 0:1], 0.0), 1.0)
         w_try = w[:, None, :] + _STEPS[:, None] * turn[:, None, :]
         w_try /= np.sqrt((w_try * w_try).sum(-1))[:, :, None]
-        r_try = problem.d - s_try[:, :, None] * _broadcast_g(problem, w_try)
+        r_try = problem.d - s_try[:, :, None] * problem.g(w_try)
         c_try = 0.5 * (r_try * r_try).sum(-1)
         decrease = grad[:, 0:1] * (s_try - s[:, None]) + _STEPS * (grad[:, 1:] * step[:, 1:]).sum(axis=-1)[:, None]
         ok = (c_try <= cost[:, None] + _ARMIJO * decrease) & active[:, None]
@@ -250,13 +254,6 @@ def _newton(problem, s, w, max_iterations, tolerance):
             # more than three times its last improvement (it will not overtake at that pace).
             active &= cost - 3.0 * progress <= cost[best]
     return s, w, cost, iterations
-
-
-def _broadcast_g(problem, w):
-    """g for axes w (K, T, 3): T trial axes per subproblem."""
-    cos_t = np.einsum("ki,kti->kt", problem.n, w)
-    return (problem.g0[:, None, :] + np.einsum("krj,ktj->ktr", problem.linear, w)
-            + problem.e[:, None, :] * (cos_t * cos_t)[..., None])
 
 
 def _validate(p_W, w_des, coil_positions, m_max, weights):
@@ -295,7 +292,8 @@ def _starts(grid):
     """``allocation_starts`` for the per-coil problem ``grid`` (N subproblems)."""
     cand, n = _CANDIDATES, grid.n
     cos_t = n @ cand.T  # (N, D)
-    g = grid.g0[:, :, None] + grid.linear @ cand.T + grid.e[:, :, None] * (cos_t * cos_t)[:, None, :]  # (N, R, D)
+    # _Problem.g for every coil and grid axis, laid out (N, R, D): matrix products, 2x faster than g().
+    g = grid.g0[:, :, None] + grid.linear @ cand.T + grid.e[:, :, None] * (cos_t * cos_t)[:, None, :]
     num = np.einsum("r,nrd->nd", grid.d, g)
     den = np.einsum("nrd,nrd->nd", g, g)
     s_grid = _clipped_ratio(num, den)

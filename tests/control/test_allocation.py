@@ -207,8 +207,9 @@ def test_solver_form_of_the_model_is_the_continuous_model(weights):
     p, w_des = random_position(rng), rng.normal(size=6)
     n, c = _unit_canonical(p - COILS, R, SIGMA, F, None)
     problem = _Problem(n, c, w_des, q, M_MAX)
-    axes = fibonacci_sphere(4 * 50).reshape(4, 50, 3).transpose(1, 0, 2)  # 50 axes per coil
+    axes = fibonacci_sphere(4 * 50).reshape(4, 50, 3)  # 50 axes per coil
     rows = q > 0
     scale = M_MAX**2 * np.sqrt(q[rows]) / np.linalg.norm(np.sqrt(q) * w_des)
-    model = continuous_wrench_from_canonical(n, axes, c)[..., rows] * scale
+    per_axis = type(c)(*(np.asarray(v)[:, None] for v in c))  # canonical values (4, 1)
+    model = continuous_wrench_from_canonical(n[:, None, :], axes, per_axis)[..., rows] * scale
     np.testing.assert_allclose(problem.g(axes), model, rtol=1e-12, atol=1e-12 * np.abs(model).max())
