@@ -141,9 +141,9 @@ def coil_rows(vector, num_coils=None):
 def active_rows(rows):
     """Boolean (N,): rows that drive a field: finite, M > 0, a non-zero axis and f >= 0."""
     rows = np.asarray(rows, dtype=float)
-    finite = np.all(np.isfinite(rows), axis=1)
-    axis_norm = np.linalg.norm(np.where(finite[:, None], rows[:, AXIS], 0.0), axis=1)
-    return finite & (np.nan_to_num(rows[:, STRENGTH]) > 0) & (axis_norm > 0) & (np.nan_to_num(rows[:, FREQ]) >= 0)
+    axis = rows[:, AXIS]  # (a NaN compares False and fails the finite test anyway)
+    return (np.isfinite(rows).all(axis=1) & (rows[:, STRENGTH] > 0) & (np.einsum("ij,ij->i", axis, axis) > 0)
+            & (rows[:, FREQ] >= 0))
 
 
 CoilHealth = namedview("CoilHealth", ["healthy", "derating", "temperature_c"])

@@ -35,6 +35,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from drake_eddy.physics import _kernels
 from drake_eddy.physics.dipole import (
     MU0,
     check_finite,
@@ -239,8 +240,23 @@ def sphere_moment_function(r, sigma, angular_velocity=None):
 def induced_dipole_wrench_unchecked(p, axes, m, f, r, sigma, phases, angular_velocity=None):
     """``induced_dipole_wrench_multi`` without argument checks, for a caller that validated its inputs
     (float arrays; p nonzero, axes nonzero, m, f, r, sigma >= 0, phases finite, angular_velocity finite
-    (..., 3) or None): the simulator's per-step path."""
+    (..., 3) or None): the simulator's per-step path. One object (p (S, 3), scalar r and sigma, spin (3,)
+    or None) goes through the compiled form of the same model (``_kernels.truth_wrench``); batches through
+    ``induced_wrench`` with ``sphere_moment_function``."""
+    p, axes = np.asarray(p, dtype=float), np.asarray(axes, dtype=float)
+    spin = _NO_SPIN if angular_velocity is None else np.asarray(angular_velocity, dtype=float)
+    if p.ndim == 2 and axes.shape == p.shape and spin.shape == (3,) and np.ndim(r) == 0 and np.ndim(sigma) == 0:
+        rows = (len(p),)
+        m, f, phases = (np.ascontiguousarray(np.broadcast_to(x, rows) if np.shape(x) != rows else x, dtype=float)
+                        for x in (m, f, phases))
+        out = np.empty(6)
+        _kernels.truth_wrench(np.ascontiguousarray(p), np.ascontiguousarray(axes), m, f, phases, float(r), float(sigma),
+                              np.ascontiguousarray(spin), out)
+        return out
     return induced_wrench(p, axes, m, f, phases, sphere_moment_function(r, sigma, angular_velocity))
+
+
+_NO_SPIN = np.zeros(3)
 
 
 def source_field_phasors(p, axes, m, phases):

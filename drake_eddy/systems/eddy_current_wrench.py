@@ -106,33 +106,32 @@ class EddyCurrentWrench(LeafSystem):
     def _calc_wrench(self, context, output):
         radius, conductivity = self.get_object_parameters(context)
         dipoles = coil_rows(self._dipoles.Eval(context))
-        m, axes, freqs = dipoles[:, STRENGTH], dipoles[:, AXIS], dipoles[:, FREQ]
         active = active_rows(dipoles)
-        if not np.any(active):
+        if not active.any():
             output.SetFromVector(np.zeros(6))
             return
+        dipoles = dipoles[active]
+        m, axes, freqs = dipoles[:, STRENGTH], dipoles[:, AXIS], dipoles[:, FREQ]
         p = self.sphere_position(context) - self._coil_positions[active]
-        rho = np.linalg.norm(p, axis=1)
-        if np.any(rho == 0):  # the sphere centre at a dipole: no defined wrench; apply none
+        rho = np.sqrt(np.einsum("ij,ij->i", p, p)).min()
+        if rho == 0:  # the sphere centre at a dipole: no defined wrench; apply none
             output.SetFromVector(np.zeros(6))
             return
-        if not self._warned and np.any(rho < MIN_DISTANCE_RATIO * radius):
+        if not self._warned and rho < MIN_DISTANCE_RATIO * radius:
             self._warned = True
             warnings.warn(
-                f"EddyCurrentWrench: sphere centre {np.min(rho):.4g} m from a source, closer than "
+                f"EddyCurrentWrench: sphere centre {rho:.4g} m from a source, closer than "
                 f"{MIN_DISTANCE_RATIO:g} radii ({MIN_DISTANCE_RATIO * radius:.4g} m): outside the far-field "
                 f"model's validity; computing anyway (warned once)", ModelValidityWarning, stacklevel=2)
         if self._model == "anisotropic":
             X_WB = self._body_poses.Eval(context)[int(self._body_index)]
-            wrench = anisotropic_wrench_multi(p, axes[active], m[active], freqs[active], X_WB.rotation().matrix(),
-                                              self._ellipsoid, conductivity,
-                                              angular_velocity=self.angular_velocity(context))
+            wrench = anisotropic_wrench_multi(p, axes, m, freqs, X_WB.rotation().matrix(), self._ellipsoid,
+                                              conductivity, angular_velocity=self.angular_velocity(context))
         elif self._model == "truth":
-            wrench = induced_dipole_wrench_unchecked(p, axes[active], m[active], freqs[active], radius, conductivity,
-                                                     np.zeros(len(p)), angular_velocity=self.angular_velocity(context))
+            wrench = induced_dipole_wrench_unchecked(p, axes, m, freqs, radius, conductivity, np.zeros(len(p)),
+                                                     angular_velocity=self.angular_velocity(context))
         else:
-            wrench = np.sum(continuous_wrench(p, axes[active], m[active], freqs[active], radius, conductivity),
-                            axis=0)
+            wrench = np.sum(continuous_wrench(p, axes, m, freqs, radius, conductivity), axis=0)
         output.SetFromVector(wrench)
 
     def _calc_spatial_forces(self, context, output):

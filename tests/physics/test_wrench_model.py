@@ -13,9 +13,11 @@ from drake_eddy.physics.wrench_model import (
     induced_dipole_wrench,
     induced_dipole_wrench_multi,
     induced_dipole_wrench_unchecked,
+    induced_wrench,
     instantaneous_induced_dipole_wrench,
     polarizability,
     polarizability_of_x,
+    sphere_moment_function,
     spherical_frame,
 )
 
@@ -172,6 +174,38 @@ class TestTruthAgainstTimeDomain:
         np.testing.assert_allclose(expected, separate, rtol=1e-12)
         brute = self.brute(time_domain, p, axes, m, f, period=0.2, steps_per_period=4000, periods=2)
         np.testing.assert_allclose(brute, expected, rtol=3e-3, atol=3e-3 * np.abs(expected).max())
+
+
+class TestCompiledTruthWrench:
+    """One object's truth wrench goes through the compiled kernel (physics/_kernels.py); a batch through
+    the numpy composition ``induced_wrench`` with ``sphere_moment_function``. The two are one model."""
+
+    def test_kernel_equals_the_numpy_composition(self):
+        rng = np.random.default_rng(7)
+        for trial in range(600):
+            count = int(rng.integers(1, 5))
+            p = rng.normal(size=(count, 3)) * 0.2
+            axes = rng.normal(size=(count, 3))
+            m = rng.uniform(0.0, 40.0, count)
+            # static, repeated (interfering), low-X (series) and arbitrary frequencies
+            f = rng.choice([0.0, 10.0, 12.0, 1e-3, rng.uniform(0.0, 30.0)], count)
+            phases = rng.uniform(-np.pi, np.pi, count) if trial % 2 else np.zeros(count)
+            spin = [None, np.zeros(3), rng.normal(size=3) * rng.choice([1e-3, 1.0, 100.0])][trial % 3]
+            radius, sigma = rng.uniform(0.005, 0.05), rng.uniform(0.0, 6e7)
+            compiled = induced_dipole_wrench_unchecked(p, axes, m, f, radius, sigma, phases, angular_velocity=spin)
+            composed = induced_wrench(p, axes, m, f, phases, sphere_moment_function(radius, sigma, spin))
+            # the closed form of beta loses digits to cancellation just above the series range (X ~ 0.01)
+            np.testing.assert_allclose(compiled, composed, rtol=0, atol=1e-9 * np.abs(composed).max())
+
+    def test_a_batch_matches_its_objects_one_by_one(self):
+        rng = np.random.default_rng(8)
+        p, axes = rng.normal(size=(5, 2, 3)) * 0.2, rng.normal(size=(5, 2, 3))
+        m, f = rng.uniform(1.0, 40.0, (5, 2)), np.array([10.0, 12.0])
+        spin = rng.normal(size=(5, 3))
+        batch = induced_dipole_wrench_multi(p, axes, m, f, 0.02, 5.8e7, angular_velocity=spin)
+        one_by_one = [induced_dipole_wrench_multi(p[k], axes[k], m[k], f, 0.02, 5.8e7, angular_velocity=spin[k])
+                      for k in range(5)]
+        np.testing.assert_allclose(batch, one_by_one, rtol=1e-11, atol=0)
 
 
 class TestContinuousModel:
