@@ -14,6 +14,7 @@ commanded axis.
 """
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -50,10 +51,14 @@ class Omnimagnet:
             raise ValueError(f"R_WC must be a 3x3 rotation matrix, got {self.R_WC!r}")
         object.__setattr__(self, "R_WC", R)
 
+    @cached_property
+    def _current_map(self):
+        """A^-1 R_WC^T (3, 3): coil currents per unit world-frame dipole (fixed: the dataclass is frozen)."""
+        return np.linalg.solve(self.gain, self.R_WC.T)
+
     def currents_for_dipole(self, m_W):
         """Coil currents i = A^-1 R_WC^T m [A] (..., 3) producing the world-frame dipole ``m_W`` (..., 3)."""
-        m_C = np.asarray(m_W, dtype=float) @ self.R_WC  # rows: R_WC^T m
-        return np.linalg.solve(self.gain, m_C[..., None])[..., 0]
+        return np.asarray(m_W, dtype=float) @ self._current_map.T  # rows: A^-1 R_WC^T m
 
     def dipole_for_currents(self, currents):
         """World-frame dipole m = R_WC A i [A m^2] (..., 3) for coil currents ``currents`` (..., 3)."""
@@ -83,7 +88,8 @@ class Omnimagnet:
     def _unit_rotating_currents(self, axis):
         """(a, b): the currents per unit M of the rotating dipole's cos and sin parts, i(t) = M (a cos + b sin)."""
         u, v = rotation_basis(axis)
-        return self.currents_for_dipole(u), self.currents_for_dipole(v)
+        to_currents = self._current_map.T
+        return u @ to_currents, v @ to_currents
 
 
 def saturate_currents(currents, current_limit):

@@ -5,6 +5,8 @@ w >= 0 not enforced; rotation vectors r = angle * unit axis [rad]. Angles in rad
 take a rotation accept a 3x3 array or anything with a ``matrix()`` method (pydrake's RotationMatrix).
 """
 
+import math
+
 import numpy as np
 
 
@@ -116,3 +118,50 @@ def rpy_matrix(rpy):
     return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
                      [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
                      [-sp, cp * sr, cp * cr]])
+
+
+# Quaternions [w, x, y, z] with float arithmetic: a per-frame sensor composes a few rotations, where
+# 3x3 numpy products and the log map cost microseconds each in call overhead. Same rotations as the
+# matrix forms above (q_a * q_b is R_a R_b), to rounding.
+
+def quaternion_multiply(a, b):
+    """The Hamilton product a * b (4,) of quaternions [w, x, y, z]: the rotation R_a R_b."""
+    aw, ax, ay, az = (float(v) for v in a)
+    bw, bx, by, bz = (float(v) for v in b)
+    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+
+
+def quaternion_of_rotation_vector(r):
+    """The unit quaternion (4,) of exp([r]x), r (3,) [rad] (the quaternion form of ``exp_rotation``)."""
+    x, y, z = (float(v) for v in r)
+    angle = math.sqrt(x * x + y * y + z * z)
+    k = math.sin(0.5 * angle) / angle if angle > 1e-8 else 0.5 - angle * angle / 48.0
+    return np.array([math.cos(0.5 * angle), k * x, k * y, k * z])
+
+
+def quaternion_interpolate(q0, q1, s):
+    """The unit quaternion (4,) of exp(s log(R_1 R_0^T)) R_0, the rotation a fraction ``s`` of the
+    shortest way from R_0 to R_1 (slerp), for unit quaternions ``q0``, ``q1`` [w, x, y, z] (either sign)."""
+    w0, x0, y0, z0 = (float(v) for v in q0)
+    w1, x1, y1, z1 = (float(v) for v in q1)
+    # d = q1 * conj(q0), the rotation R_1 R_0^T, on the branch w >= 0 (the log's angle in [0, pi])
+    dw = w1 * w0 + x1 * x0 + y1 * y0 + z1 * z0
+    dx = -w1 * x0 + x1 * w0 - y1 * z0 + z1 * y0
+    dy = -w1 * y0 + x1 * z0 + y1 * w0 - z1 * x0
+    dz = -w1 * z0 - x1 * y0 + y1 * x0 + z1 * w0
+    if dw < 0.0:
+        dw, dx, dy, dz = -dw, -dx, -dy, -dz
+    sine = math.sqrt(dx * dx + dy * dy + dz * dz)  # sin of half the angle
+    half = math.atan2(sine, dw)
+    k = math.sin(s * half) / sine if sine > 1e-12 else s
+    e = (math.cos(s * half), k * dx, k * dy, k * dz)
+    q = quaternion_multiply(e, (w0, x0, y0, z0))
+    return q / math.sqrt(float(q @ q))
+
+
+def canonical_quaternion(q):
+    """``q`` (4,) [w, x, y, z] normalised, with w >= 0 (the sign ``quaternion_of_matrix`` returns)."""
+    q = np.asarray(q, dtype=float)
+    q = q / math.sqrt(float(q @ q))
+    return q if q[0] >= 0 else -q

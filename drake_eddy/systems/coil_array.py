@@ -81,7 +81,9 @@ class CoilArray(LeafSystem):
         self._alpha = 1.0 if self._tau == 0 else 1.0 - np.exp(-period / self._tau)
         self._thermal = thermal
         size = COMMAND_SIZE * n
-        self.DeclareVectorInputPort("dipole_commands", size)
+        self._memo = {}  # realisable targets and unit mean-square currents: pure functions memoised, not state
+        self._no_derating, self._none_failed = np.ones(n), np.zeros(n, dtype=bool)
+        self._commands = self.DeclareVectorInputPort("dipole_commands", size)
         self._dipoles = self.DeclareDiscreteState(size)
         ambient = thermal.ambient_c if thermal is not None else 25.0
         # [temperatures (N, 3) deg C, over-temperature flags (N)]
@@ -106,17 +108,38 @@ class CoilArray(LeafSystem):
             failed[coil] |= start <= t < end
         return failed
 
+    def _realisable(self, command):
+        """``realisable_dipoles`` of ``command`` (5N,), memoised on the command's bytes (a pure function of
+        the command, which the controller changes a few times a second while this runs every period)."""
+        key = command.tobytes()
+        target = self._memo.get(key)
+        if target is None:
+            if len(self._memo) >= 64:
+                self._memo.clear()
+            target = self._memo[key] = realisable_dipoles(command, self._coils, self._m_max, self._max_freq_hz)
+        return target.copy()
+
+    def _unit_mean_square(self, k, axis):
+        """2 ``rotating_mean_square_currents`` (3,) [A^2] of coil k at unit strength about ``axis``,
+        memoised on the axis (M^2 / 2 times it is the mean square at strength M)."""
+        key = (k, axis.tobytes())
+        value = self._memo.get(key)
+        if value is None:
+            if len(self._memo) >= 64:
+                self._memo.clear()
+            value = self._memo[key] = 2.0 * self._coils[k].rotating_mean_square_currents(axis, 1.0)
+        return value
+
     def _update(self, context, discrete_state):
         n = len(self._coils)
-        command = self.get_input_port().Eval(context)
-        target = realisable_dipoles(command, self._coils, self._m_max, self._max_freq_hz)
+        target = self._realisable(self._commands.Eval(context))
         thermal = context.get_discrete_state(self._thermal_state).get_value()
         temperatures, over = thermal[:3 * n].reshape(n, 3), thermal[3 * n:] > 0.5
-        derating = np.ones(n)
+        derating = self._no_derating
         if self._thermal is not None:
             derating = np.where(over, 0.0, self._thermal.derating(temperatures.max(axis=1)))
             target[:, STRENGTH] *= derating
-        failed = self.failed(context.get_time())
+        failed = self.failed(context.get_time()) if self._failures else self._none_failed
         target[failed | over] = 0.0
         if self._tau > 0:
             previous = context.get_discrete_state(self._dipoles).get_value().reshape(target.shape)
@@ -129,7 +152,8 @@ class CoilArray(LeafSystem):
         if self._thermal is not None:  # heat over the coming period with the currents now realised
             mean_square = np.zeros((n, 3))
             for k in np.flatnonzero(target[:, STRENGTH] > 0):
-                mean_square[k] = self._coils[k].rotating_mean_square_currents(target[k, AXIS], target[k, STRENGTH])
+                # = rotating_mean_square_currents(axis, M): M^2 (a_k^2 + b_k^2) / 2
+                mean_square[k] = 0.5 * target[k, STRENGTH] ** 2 * self._unit_mean_square(k, target[k, AXIS])
             temperatures = self._thermal.step(temperatures, self._thermal.power(mean_square), self._period)
             over = self._thermal.update_faults(over, temperatures.max(axis=1))
         discrete_state.get_mutable_vector(self._dipoles).set_value(target.reshape(-1))

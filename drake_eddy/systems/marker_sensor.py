@@ -6,7 +6,12 @@ from pydrake.common.value import Value
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from drake_eddy.physics.geometry import exp_rotation, matrix_of_quaternion, quaternion_of_matrix, rotation_vector
+from drake_eddy.physics.geometry import (
+    canonical_quaternion,
+    quaternion_interpolate,
+    quaternion_multiply,
+    quaternion_of_rotation_vector,
+)
 from drake_eddy.signals import MarkerMeasurement, invalid_measurement, make_measurement
 
 
@@ -57,6 +62,7 @@ class MarkerSensor(LeafSystem):
         self._sigma_r = float(rotation_noise_rad)
         self._dropout = float(dropout_probability)
         self._seed = int(seed)
+        self._random = self._sigma_p > 0 or self._sigma_r > 0 or self._dropout > 0
         self._blackouts = [(float(start), float(start) + float(duration)) for start, duration in blackouts]
         self._rotation_axes = np.array([0.0, 0.0, 1.0]) if planar else np.ones(3)
         self._poses = self.DeclareAbstractInputPort("body_poses", Value[List[RigidTransform]]())
@@ -69,35 +75,45 @@ class MarkerSensor(LeafSystem):
             self.DeclarePeriodicDiscreteUpdateEvent(self._step, 0.0, self._sample_step)
 
     def _marker_pose(self, context):
-        """(p_WM (3,), R_WM (3, 3)) now; with a plant step, interpolated to the current time."""
+        """(p_WM (3,), q_WM (4,) unit quaternion [w, x, y, z]) now; with a plant step, interpolated to the
+        current time."""
         X_WM = self._poses.Eval(context)[self._body_index].multiply(self._X_BM)
-        p, R = X_WM.translation(), X_WM.rotation().matrix()
+        p, q = X_WM.translation(), X_WM.rotation().ToQuaternion().wxyz()
         if self._step is None:
-            return p, R
-        t_m, *memory = context.get_discrete_state(self._at_step).get_value()
+            return p, q
+        memory = context.get_discrete_state(self._at_step).get_value()
+        t_m = memory[0]
         if not np.isfinite(t_m):
-            return p, R
-        s = float(np.clip((context.get_time() - t_m) / self._step, 0.0, 1.0))
-        p_m, R_m = np.array(memory[:3]), matrix_of_quaternion(memory[3:])
-        return p_m + s * (p - p_m), exp_rotation(s * rotation_vector(R @ R_m.T)) @ R_m
+            return p, q
+        s = min(max((context.get_time() - t_m) / self._step, 0.0), 1.0)
+        p_m = memory[1:4]
+        return p_m + s * (p - p_m), quaternion_interpolate(memory[4:], q, s)
 
     def _sample_step(self, context, discrete_state):
         X_WM = self._poses.Eval(context)[self._body_index].multiply(self._X_BM)
-        discrete_state.get_mutable_vector(self._at_step).set_value(
-            [context.get_time(), *X_WM.translation(), *quaternion_of_matrix(X_WM.rotation().matrix())])
+        memory = np.empty(8)
+        memory[0], memory[1:4] = context.get_time(), X_WM.translation()
+        memory[4:] = X_WM.rotation().ToQuaternion().wxyz()
+        discrete_state.get_mutable_vector(self._at_step).set_value(memory)
 
     def _update(self, context, discrete_state):
         t = context.get_time()
-        frame = int(round(t / self._period))
-        rng = np.random.default_rng([self._seed, frame])
         out = discrete_state.get_mutable_vector(self._state)
-        blacked_out = any(start <= t < end for start, end in self._blackouts)
-        if rng.uniform() < self._dropout or blacked_out:
+        lost = any(start <= t < end for start, end in self._blackouts)
+        # Frame k's draws (a noise-free sensor without dropouts needs none): dropout, rotation, position.
+        rng = np.random.default_rng([self._seed, int(round(t / self._period))]) if self._random else None
+        if rng is not None:
+            lost = rng.uniform() < self._dropout or lost
+        if lost:
             lost = MarkerMeasurement(context.get_discrete_state(self._state).get_value().copy())
             lost.valid = 0.0
             out.set_value(lost[:])
             return
-        p_WM, R_WM = self._marker_pose(context)
-        R_WM = exp_rotation(self._sigma_r * self._rotation_axes * rng.standard_normal(3)) @ R_WM
-        p_WM = p_WM + self._sigma_p * rng.standard_normal(3)
-        out.set_value(make_measurement(True, t, p_WM, quaternion_of_matrix(R_WM)))
+        p_WM, q_WM = self._marker_pose(context)
+        if rng is not None:
+            rotation, position = rng.standard_normal(3), rng.standard_normal(3)
+            if self._sigma_r > 0:  # R_WM composed with exp([r]x), r in the world frame
+                noise = quaternion_of_rotation_vector(self._sigma_r * self._rotation_axes * rotation)
+                q_WM = quaternion_multiply(noise, q_WM)
+            p_WM = p_WM + self._sigma_p * position
+        out.set_value(make_measurement(True, t, p_WM, canonical_quaternion(q_WM)))

@@ -1,5 +1,7 @@
 """PoseSmoother: marker measurements to the object's planar pose and velocity (Kalman filter)."""
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
@@ -51,6 +53,45 @@ def kalman_update(P, innovation, H, R):
     return K @ innovation, 0.5 * (P + P.T)
 
 
+_DIAGONAL = np.arange(3)
+_T_CAPTURE = MarkerMeasurement.index("t_capture")
+
+
+def independent_blocks(P):
+    """(P_pp, P_pv, P_vv), each (3,): the 2x2 blocks [[pp, pv], [pv, vv]] per coordinate of a covariance
+    (6, 6) (or its 36 entries) of a state [pose (3), rate (3)] whose coordinates do not couple."""
+    P = np.asarray(P, dtype=float).reshape(6, 6)
+    return P[_DIAGONAL, _DIAGONAL], P[_DIAGONAL, _DIAGONAL + 3], P[_DIAGONAL + 3, _DIAGONAL + 3]
+
+
+def block_matrix(pp, pv, vv):
+    """The covariance (6, 6) of the per-coordinate blocks (``independent_blocks``' inverse)."""
+    P = np.zeros((6, 6))
+    P[_DIAGONAL, _DIAGONAL], P[_DIAGONAL + 3, _DIAGONAL + 3] = pp, vv
+    P[_DIAGONAL, _DIAGONAL + 3] = P[_DIAGONAL + 3, _DIAGONAL] = pv
+    return P
+
+
+def constant_velocity_blocks(pp, pv, vv, dt, spectral_density):
+    """``constant_velocity_prediction`` of P = F P F^T + Q for uncoupled coordinates: each 2x2 block
+    [[pp, pv], [pv, vv]] (arrays (3,)) over ``dt`` [s] with white-acceleration densities (3,)."""
+    q = spectral_density
+    return (pp + dt * pv + dt * (pv + dt * vv) + q * dt**3 / 3, pv + dt * vv + q * dt**2 / 2, vv + q * dt)
+
+
+def kalman_update_blocks(pp, pv, vv, innovation, r):
+    """``kalman_update`` with H = [I 0] and a diagonal R (variances ``r`` (3,)) for uncoupled
+    coordinates, in closed form per 2x2 block: gains K = [pp, pv] / (pp + r), the correction
+    (K_p innovation, K_v innovation) and the posterior blocks in Joseph's form,
+    A P A^T + K r K^T with A = [[1 - K_p, 0], [-K_v, 1]]. Returns ((pose (3,), rate (3,)), (pp, pv, vv))."""
+    s = pp + r
+    kp, kv = pp / s, pv / s
+    keep = 1.0 - kp
+    posterior = (keep * keep * pp + kp * kp * r, keep * (pv - kv * pp) + kp * kv * r,
+                 kv * kv * pp - 2.0 * kv * pv + vv + kv * kv * r)
+    return (kp * innovation, kv * innovation), posterior
+
+
 class PoseSmoother(LeafSystem):
     """A constant-velocity Kalman filter on the planar pose (x, y, yaw) of the object.
 
@@ -76,7 +117,10 @@ class PoseSmoother(LeafSystem):
 
     Model: white-noise acceleration of spectral density ``acceleration_noise`` [m^2 s^-3] (and
     ``yaw_acceleration_noise`` [rad^2 s^-3]); measurement noise ``position_noise_m`` [m] and
-    ``yaw_noise_rad`` [rad]. Looks for a new frame every ``period`` [s]. (Re)initialisation: the pose from
+    ``yaw_noise_rad`` [rad]. Looks for a new frame every ``period`` [s]. All these covariances are
+    diagonal, so x, y and yaw never couple: the covariance stays three 2x2 blocks (pose, rate) and each
+    step of the matrix filter is done in closed form per block (``constant_velocity_blocks``,
+    ``kalman_update_blocks``; the same numbers as the matrix steps, to rounding). (Re)initialisation: the pose from
     the frame and the velocity unknown, zero with standard deviations ``max_speed`` [m/s] and
     ``max_yaw_rate`` [rad/s], the largest physical rates, so the next frame fixes the velocity (a
     two-point start) whatever the raft does: a raft already turning fast is locked onto at once. (With
@@ -101,6 +145,7 @@ class PoseSmoother(LeafSystem):
                         max_acceleration=max_acceleration, max_yaw_acceleration=max_yaw_acceleration)
         self._p_MBo = np.asarray(p_MBo, dtype=float).reshape(3)
         self._R = np.diag([position_noise_m**2, position_noise_m**2, yaw_noise_rad**2])
+        self._r = np.diag(self._R).copy()
         self._q = np.array([acceleration_noise, acceleration_noise, yaw_acceleration_noise])
         self._initial_rate_variance = np.array([max_speed**2, max_speed**2, max_yaw_rate**2])
         self._max_acceleration = np.array([max_acceleration, max_acceleration, max_yaw_acceleration])
@@ -125,38 +170,40 @@ class PoseSmoother(LeafSystem):
 
     def _update(self, context, discrete_state):
         measurement = self._measurement.Eval(context)
-        x, P, t_fused = self.posterior(context)
-        t_capture = MarkerMeasurement(measurement).t_capture
-        if not measurement_valid(measurement) or not t_capture > t_fused:
+        t_fused = context.get_discrete_state(self._time).get_value()[0]
+        t_capture = measurement[_T_CAPTURE]
+        if not t_capture > t_fused or not measurement_valid(measurement):
             return  # nothing new: the posterior stays where it is
+        x = context.get_discrete_state(self._estimate).get_value().copy()
+        pp, pv, vv = independent_blocks(context.get_discrete_state(self._covariance).get_value())
         R_WM = measurement_rotation(measurement)
         z = np.array([*(measurement[MEASUREMENT_POSITION] + R_WM @ self._p_MBo)[:2], yaw_of(R_WM)])
-        first = not np.isfinite(t_fused)
+        first = not math.isfinite(t_fused)
         gap = t_capture - t_fused
         if not first:  # predict to the frame's capture time
-            F, Q = constant_velocity_prediction(3, gap, self._q)
-            x, P = F @ x, F @ P @ F.T + Q
+            x[PLANAR_POSE] += gap * x[PLANAR_VELOCITY]
+            pp, pv, vv = constant_velocity_blocks(pp, pv, vv, gap, self._q)
         innovation = z - x[PLANAR_POSE]
         innovation[2] = wrap_angle(innovation[2])  # yaw: the short way round, x keeps unwrapped yaw
-        H = np.hstack([np.eye(3), np.zeros((3, 3))])
         if first or gap > self._reacquire_after:  # (re)initialise
             yaw = z[2] if first else x[YAW] + innovation[2]
             x = np.array([z[0], z[1], yaw, 0.0, 0.0, 0.0])  # PlanarState; the rates unknown
-            P = np.diag([*np.diag(self._R), *self._initial_rate_variance])
+            pp, pv, vv = self._r.copy(), np.zeros(3), self._initial_rate_variance.copy()
         else:
-            if not self._within_gate(innovation, P, H):
-                P = P + unknown_acceleration_covariance(3, gap, self._max_acceleration)
-                if not self._within_gate(innovation, P, H):
+            if not self._within_gate(innovation, pp):
+                a2 = self._max_acceleration**2  # unknown_acceleration_covariance, per coordinate
+                pp, pv, vv = pp + a2 * gap**4 / 4, pv + a2 * gap**3 / 2, vv + a2 * gap**2
+                if not self._within_gate(innovation, pp):
                     return  # an outlier, skipped
-            correction, P = kalman_update(P, innovation, H, self._R)
-            x = x + correction
+            (correction_pose, correction_rate), (pp, pv, vv) = kalman_update_blocks(pp, pv, vv, innovation, self._r)
+            x[PLANAR_POSE] += correction_pose
+            x[PLANAR_VELOCITY] += correction_rate
         discrete_state.get_mutable_vector(self._estimate).set_value(x)
-        discrete_state.get_mutable_vector(self._covariance).set_value(P.reshape(-1))
+        discrete_state.get_mutable_vector(self._covariance).set_value(block_matrix(pp, pv, vv).reshape(-1))
         discrete_state.get_mutable_vector(self._time).set_value([t_capture])
 
-    def _within_gate(self, innovation, P, H):
-        S = H @ P @ H.T + self._R
-        return innovation @ np.linalg.solve(S, innovation) <= self._gate
+    def _within_gate(self, innovation, pp):
+        return float(innovation @ (innovation / (pp + self._r))) <= self._gate
 
     def _calc_estimate(self, context, output):
         # The posterior, predicted from its capture time to the current time (constant velocity).

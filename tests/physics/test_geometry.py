@@ -6,10 +6,14 @@ from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from drake_eddy.physics.geometry import (
+    canonical_quaternion,
     exp_rotation,
     left_jacobian,
     matrix_of_quaternion,
+    quaternion_interpolate,
+    quaternion_multiply,
     quaternion_of_matrix,
+    quaternion_of_rotation_vector,
     rotation_vector,
     rpy_matrix,
     wrap_angle,
@@ -62,3 +66,25 @@ def test_left_jacobian_by_finite_differences(r):
     s = (np.arange(2000) + 0.5) / 2000
     mean = np.mean([exp_rotation(si * r) for si in s], axis=0)
     np.testing.assert_allclose(left_jacobian(r), mean, atol=1e-6)
+
+
+@pytest.mark.parametrize("r", VECTORS)
+def test_quaternion_forms_against_the_matrix_forms_and_drake(r):
+    """exp of a rotation vector, products and the geodesic interpolation, as quaternions, against
+    exp_rotation, matrix products and exp(s log(R_1 R_0^T)) R_0, and against Drake's Quaternion."""
+    q = quaternion_of_rotation_vector(r)
+    np.testing.assert_allclose(matrix_of_quaternion(q), exp_rotation(r), atol=1e-14)
+    q0 = quaternion_of_matrix(exp_rotation(RNG.normal(size=3)))
+    product = quaternion_multiply(q, q0)
+    drake = Quaternion(q).multiply(Quaternion(q0)).wxyz()
+    np.testing.assert_allclose(product, drake, atol=1e-15)
+    np.testing.assert_allclose(matrix_of_quaternion(product), exp_rotation(r) @ matrix_of_quaternion(q0), atol=1e-14)
+    R0, R1 = matrix_of_quaternion(q0), matrix_of_quaternion(product)
+    for s in (0.0, 0.3, 1.0):
+        expected = exp_rotation(s * rotation_vector(R1 @ R0.T)) @ R0
+        for sign in (1.0, -1.0):  # either sign of either quaternion is the same rotation
+            got = matrix_of_quaternion(quaternion_interpolate(sign * q0, -sign * product, s))
+            np.testing.assert_allclose(got, expected, atol=1e-8 if np.linalg.norm(r) > np.pi - 1e-6 else 1e-13)
+    canonical = canonical_quaternion(-2.0 * product)
+    assert canonical[0] >= 0 and np.linalg.norm(canonical) == pytest.approx(1.0, abs=1e-15)
+    np.testing.assert_allclose(matrix_of_quaternion(canonical), matrix_of_quaternion(product), atol=1e-15)

@@ -224,3 +224,83 @@ def test_each_frame_is_fused_at_its_capture_time(delay):
         errors.append([*(est[:2] - (0.01 + v * t_out)), est[2] - (0.2 + w * t_out)])
     errors = np.abs(np.array(errors)[90:])  # after 3 s
     assert errors[:, :2].max() < 2e-6 and errors[:, 2].max() < 1e-4
+
+
+def matrix_filter(frames, p_MBo, q, r, initial_rate_variance, max_acceleration, gate=25.0, reacquire_after=1.0):
+    """The PoseSmoother's filter written with the generic matrix steps of its module
+    (constant_velocity_prediction, unknown_acceleration_covariance, kalman_update with H = [I 0]): the
+    posterior (x, P) after each of ``frames`` (measurement vectors), a second method for the closed forms
+    per coordinate that the system uses."""
+    from drake_eddy.signals import measurement_rotation
+    from drake_eddy.systems.pose_smoother import (
+        constant_velocity_prediction,
+        kalman_update,
+        unknown_acceleration_covariance,
+    )
+
+    H, R = np.hstack([np.eye(3), np.zeros((3, 3))]), np.diag(r)
+    x, P, t_fused, out = np.zeros(6), np.eye(6), -np.inf, []
+    paths = {"initialised": 0, "manoeuvre": 0, "outlier": 0}
+    for m in frames:
+        t = m[1]
+        if m[0] > 0.5 and t > t_fused:
+            R_WM = measurement_rotation(m)
+            p = m[2:5] + R_WM @ p_MBo
+            z = np.array([p[0], p[1], np.arctan2(R_WM[1, 0], R_WM[0, 0])])
+            first, gap = not np.isfinite(t_fused), t - t_fused
+            xp, Pp = x, P
+            if not first:
+                F, Q = constant_velocity_prediction(3, gap, q)
+                xp, Pp = F @ x, F @ P @ F.T + Q
+            innovation = z - xp[:3]
+            innovation[2] = wrap_angle(innovation[2])
+            fused = True
+            if first or gap > reacquire_after:
+                xp = np.array([z[0], z[1], z[2] if first else xp[2] + innovation[2], 0, 0, 0])
+                Pp = np.diag([*r, *initial_rate_variance])
+                paths["initialised"] += 1
+            else:
+                def within(P, innovation=innovation):
+                    return innovation @ np.linalg.solve(H @ P @ H.T + R, innovation) <= gate
+                if not within(Pp):
+                    Pp = Pp + unknown_acceleration_covariance(3, gap, max_acceleration)
+                    fused = within(Pp)
+                    paths["manoeuvre" if fused else "outlier"] += 1
+                if fused:
+                    correction, Pp = kalman_update(Pp, innovation, H, R)
+                    xp = xp + correction
+            if fused:
+                x, P, t_fused = xp, Pp, t
+        out.append((x.copy(), P.copy()))
+    return out, paths
+
+
+def test_closed_forms_per_coordinate_equal_the_matrix_filter():
+    """With diagonal noise the coordinates never couple, so the system's per-coordinate closed forms
+    must give the matrix filter's posterior frame by frame: on a noisy, turning, accelerating raft with
+    wild frames (the manoeuvre test and outliers), dropped frames and a long loss (re-initialisation)."""
+    rng = np.random.default_rng(11)
+    frames = []
+    for k in range(400):
+        t = k / 30.0
+        x, y, yaw = 0.02 + 1e-3 * t + 2e-3 * t**2, -0.01 + 5e-4 * t, 0.3 + 0.8 * t + 0.2 * t**2
+        noise = rng.normal(scale=[2e-4, 2e-4, 2e-3])
+        if rng.uniform() < 0.05:
+            noise += [0.03, 0.0, 0.4]  # wild
+        frames.append(marker_at(x + noise[0], y + noise[1], yaw + noise[2], t,
+                                valid=not (rng.uniform() < 0.1 or 6.0 <= t < 7.5)))
+    smoother = PoseSmoother(P_MBO, period=1 / 30.0)
+    context = smoother.CreateDefaultContext()
+    port = smoother.get_input_port()
+    expected, paths = matrix_filter(frames, P_MBO, q=[1e-9, 1e-9, 1e-5], r=[2e-4**2, 2e-4**2, 2e-3**2],
+                             initial_rate_variance=[0.05**2, 0.05**2, 10.0**2], max_acceleration=[0.02, 0.02, 2.0])
+    assert paths["initialised"] >= 2 and paths["manoeuvre"] > 0 and paths["outlier"] > 0  # every path taken
+    for m, (x, P) in zip(frames, expected):
+        context.SetTime(m[1] + 1e-3)
+        port.FixValue(context, m)
+        update = smoother.EvalUniquePeriodicDiscreteUpdate(context)
+        for group in range(update.num_groups()):
+            context.SetDiscreteState(group, update.get_vector(group).value())
+        got_x, got_P, _ = smoother.posterior(context)
+        np.testing.assert_allclose(got_x, x, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(got_P, P, rtol=1e-9, atol=1e-15 * np.abs(P).max())
