@@ -124,17 +124,22 @@ def rpy_matrix(rpy):
 # 3x3 numpy products and the log map cost microseconds each in call overhead. Same rotations as the
 # matrix forms above (q_a * q_b is R_a R_b), to rounding.
 
+def _floats(v):
+    """The entries of a small array or sequence as Python floats (scalar arithmetic on them is cheap)."""
+    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
+
+
 def quaternion_multiply(a, b):
     """The Hamilton product a * b (4,) of quaternions [w, x, y, z]: the rotation R_a R_b."""
-    aw, ax, ay, az = (float(v) for v in a)
-    bw, bx, by, bz = (float(v) for v in b)
+    aw, ax, ay, az = _floats(a)
+    bw, bx, by, bz = _floats(b)
     return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
                      aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
 
 
 def quaternion_of_rotation_vector(r):
     """The unit quaternion (4,) of exp([r]x), r (3,) [rad] (the quaternion form of ``exp_rotation``)."""
-    x, y, z = (float(v) for v in r)
+    x, y, z = _floats(r)
     angle = math.sqrt(x * x + y * y + z * z)
     k = math.sin(0.5 * angle) / angle if angle > 1e-8 else 0.5 - angle * angle / 48.0
     return np.array([math.cos(0.5 * angle), k * x, k * y, k * z])
@@ -143,8 +148,8 @@ def quaternion_of_rotation_vector(r):
 def quaternion_interpolate(q0, q1, s):
     """The unit quaternion (4,) of exp(s log(R_1 R_0^T)) R_0, the rotation a fraction ``s`` of the
     shortest way from R_0 to R_1 (slerp), for unit quaternions ``q0``, ``q1`` [w, x, y, z] (either sign)."""
-    w0, x0, y0, z0 = (float(v) for v in q0)
-    w1, x1, y1, z1 = (float(v) for v in q1)
+    w0, x0, y0, z0 = _floats(q0)
+    w1, x1, y1, z1 = _floats(q1)
     # d = q1 * conj(q0), the rotation R_1 R_0^T, on the branch w >= 0 (the log's angle in [0, pi])
     dw = w1 * w0 + x1 * x0 + y1 * y0 + z1 * z0
     dx = -w1 * x0 + x1 * w0 - y1 * z0 + z1 * y0

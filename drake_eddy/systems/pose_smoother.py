@@ -6,7 +6,6 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_eddy.physics.checks import check_positives
-from drake_eddy.physics.geometry import wrap_angle, yaw_of
 from drake_eddy.signals import (
     MEASUREMENT_POSITION,
     MEASUREMENT_SIZE,
@@ -55,6 +54,9 @@ def kalman_update(P, innovation, H, R):
 
 _DIAGONAL = np.arange(3)
 _T_CAPTURE = MarkerMeasurement.index("t_capture")
+# flat indices in the 6x6 covariance of coordinate i's block entries (pose i, rate i + 3)
+_PP, _PV, _VP, _VV = ([6 * a + b for a, b in zip(rows, cols)] for rows, cols in
+                      (((0, 1, 2), (0, 1, 2)), ((0, 1, 2), (3, 4, 5)), ((3, 4, 5), (0, 1, 2)), ((3, 4, 5), (3, 4, 5))))
 
 
 def independent_blocks(P):
@@ -145,10 +147,10 @@ class PoseSmoother(LeafSystem):
                         max_acceleration=max_acceleration, max_yaw_acceleration=max_yaw_acceleration)
         self._p_MBo = np.asarray(p_MBo, dtype=float).reshape(3)
         self._R = np.diag([position_noise_m**2, position_noise_m**2, yaw_noise_rad**2])
-        self._r = np.diag(self._R).copy()
-        self._q = np.array([acceleration_noise, acceleration_noise, yaw_acceleration_noise])
-        self._initial_rate_variance = np.array([max_speed**2, max_speed**2, max_yaw_rate**2])
-        self._max_acceleration = np.array([max_acceleration, max_acceleration, max_yaw_acceleration])
+        self._r = np.diag(self._R).tolist()  # per coordinate (Python floats)
+        self._q = [float(acceleration_noise), float(acceleration_noise), float(yaw_acceleration_noise)]
+        self._initial_rate_variance = [max_speed**2, max_speed**2, max_yaw_rate**2]
+        self._max_acceleration = [float(max_acceleration), float(max_acceleration), float(max_yaw_acceleration)]
         self._gate, self._reacquire_after = float(gate), float(reacquire_after)
         self._measurement = self.DeclareVectorInputPort("measurement", MEASUREMENT_SIZE)
         self._estimate = self.DeclareDiscreteState(STATE_SIZE)
@@ -169,41 +171,53 @@ class PoseSmoother(LeafSystem):
         return x, P, float(context.get_discrete_state(self._time).get_value()[0])
 
     def _update(self, context, discrete_state):
+        # Python floats per coordinate (the blocks' closed forms): 3-vectors in numpy cost more in calls.
         measurement = self._measurement.Eval(context)
         t_fused = context.get_discrete_state(self._time).get_value()[0]
         t_capture = measurement[_T_CAPTURE]
         if not t_capture > t_fused or not measurement_valid(measurement):
             return  # nothing new: the posterior stays where it is
-        x = context.get_discrete_state(self._estimate).get_value().copy()
-        pp, pv, vv = independent_blocks(context.get_discrete_state(self._covariance).get_value())
+        x = context.get_discrete_state(self._estimate).get_value().tolist()
+        P = context.get_discrete_state(self._covariance).get_value().tolist()
+        blocks = [[P[_PP[i]], P[_PV[i]], P[_VV[i]]] for i in range(3)]  # independent_blocks, per coordinate
         R_WM = measurement_rotation(measurement)
-        z = np.array([*(measurement[MEASUREMENT_POSITION] + R_WM @ self._p_MBo)[:2], yaw_of(R_WM)])
+        p_WBo = measurement[MEASUREMENT_POSITION] + R_WM @ self._p_MBo
+        z = [float(p_WBo[0]), float(p_WBo[1]), math.atan2(R_WM[1, 0], R_WM[0, 0])]  # yaw_of(R_WM)
         first = not math.isfinite(t_fused)
-        gap = t_capture - t_fused
+        gap = float(t_capture - t_fused)
         if not first:  # predict to the frame's capture time
-            x[PLANAR_POSE] += gap * x[PLANAR_VELOCITY]
-            pp, pv, vv = constant_velocity_blocks(pp, pv, vv, gap, self._q)
-        innovation = z - x[PLANAR_POSE]
-        innovation[2] = wrap_angle(innovation[2])  # yaw: the short way round, x keeps unwrapped yaw
-        if first or gap > self._reacquire_after:  # (re)initialise
+            for i in range(3):
+                x[i] += gap * x[i + 3]
+                blocks[i] = constant_velocity_blocks(*blocks[i], gap, self._q[i])
+        innovation = [z[i] - x[i] for i in range(3)]
+        innovation[2] = (innovation[2] + math.pi) % (2.0 * math.pi) - math.pi  # wrap_angle: the short way round
+        if first or gap > self._reacquire_after:  # (re)initialise, x keeping unwrapped yaw
             yaw = z[2] if first else x[YAW] + innovation[2]
-            x = np.array([z[0], z[1], yaw, 0.0, 0.0, 0.0])  # PlanarState; the rates unknown
-            pp, pv, vv = self._r.copy(), np.zeros(3), self._initial_rate_variance.copy()
+            x = [z[0], z[1], yaw, 0.0, 0.0, 0.0]  # PlanarState; the rates unknown
+            blocks = [[self._r[i], 0.0, self._initial_rate_variance[i]] for i in range(3)]
         else:
-            if not self._within_gate(innovation, pp):
-                a2 = self._max_acceleration**2  # unknown_acceleration_covariance, per coordinate
-                pp, pv, vv = pp + a2 * gap**4 / 4, pv + a2 * gap**3 / 2, vv + a2 * gap**2
-                if not self._within_gate(innovation, pp):
+            if not self._within_gate(innovation, blocks):
+                for i in range(3):  # unknown_acceleration_covariance, per coordinate
+                    a2 = self._max_acceleration[i] ** 2
+                    pp, pv, vv = blocks[i]
+                    blocks[i] = [pp + a2 * gap**4 / 4, pv + a2 * gap**3 / 2, vv + a2 * gap**2]
+                if not self._within_gate(innovation, blocks):
                     return  # an outlier, skipped
-            (correction_pose, correction_rate), (pp, pv, vv) = kalman_update_blocks(pp, pv, vv, innovation, self._r)
-            x[PLANAR_POSE] += correction_pose
-            x[PLANAR_VELOCITY] += correction_rate
+            for i in range(3):
+                (pose, rate), blocks[i] = kalman_update_blocks(*blocks[i], innovation[i], self._r[i])
+                x[i] += pose
+                x[i + 3] += rate
+        P = [0.0] * (STATE_SIZE * STATE_SIZE)  # block_matrix
+        for i in range(3):
+            P[_PP[i]], P[_PV[i]], P[_VV[i]] = blocks[i]
+            P[_VP[i]] = P[_PV[i]]
         discrete_state.get_mutable_vector(self._estimate).set_value(x)
-        discrete_state.get_mutable_vector(self._covariance).set_value(block_matrix(pp, pv, vv).reshape(-1))
+        discrete_state.get_mutable_vector(self._covariance).set_value(P)
         discrete_state.get_mutable_vector(self._time).set_value([t_capture])
 
-    def _within_gate(self, innovation, pp):
-        return float(innovation @ (innovation / (pp + self._r))) <= self._gate
+    def _within_gate(self, innovation, blocks):
+        distance = sum(innovation[i] ** 2 / (blocks[i][0] + self._r[i]) for i in range(3))  # S is diagonal
+        return distance <= self._gate
 
     def _calc_estimate(self, context, output):
         # The posterior, predicted from its capture time to the current time (constant velocity).
