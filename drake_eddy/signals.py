@@ -154,8 +154,10 @@ HEALTH_SIZE = CoilHealth.size
 def make_health(healthy, derating, temperature_c):
     """The (3N,) coil-health vector of per-coil ``healthy`` flags, ``derating`` scales and hottest winding
     temperatures [deg C]."""
-    return np.column_stack([np.asarray(healthy, dtype=float), np.asarray(derating, dtype=float),
-                            np.asarray(temperature_c, dtype=float)]).reshape(-1)
+    healthy = np.atleast_1d(np.asarray(healthy, dtype=float))
+    out = np.empty((len(healthy), HEALTH_SIZE))
+    out[:, 0], out[:, 1], out[:, 2] = healthy, derating, temperature_c
+    return out.reshape(-1)
 
 
 def healthy_coils(health):

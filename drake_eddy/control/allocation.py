@@ -44,7 +44,11 @@ import numpy as np
 
 from drake_eddy.control import _kernels
 from drake_eddy.physics.dipole import check_finite, check_nonnegative, check_vector3, rotation_basis
-from drake_eddy.physics.wrench_model import canonical_values_from_beta, continuous_wrench_from_canonical, polarizability
+from drake_eddy.physics.wrench_model import (
+    canonical_values_unchecked,
+    continuous_wrench_from_canonical,
+    polarizability,
+)
 
 PLANAR_WEIGHTS = np.array([0.0, 0.0, 1.0, 1.0, 1.0, 0.0])
 """Weights selecting the planar rig's (tau_z, f_x, f_y); scale tau_z against the forces as needed."""
@@ -116,14 +120,14 @@ def _polarizability(freq_hz, radius, conductivity):
 def _unit_canonical(p, radius, conductivity, freq_hz, canonical):
     """(n (N, 3), canonical values at M = 1, each (F, N)) for the coil offsets p (N, 3) and the
     frequencies ``freq_hz`` (F,) (or a scalar: F = 1)."""
-    rho = np.linalg.norm(p, axis=-1)
-    if np.any(rho == 0):
+    rho = np.sqrt(np.einsum("ij,ij->i", p, p))
+    if not rho.all():
         raise ValueError("p_W coincides with a coil position")
     freq = np.asarray(freq_hz, dtype=float).reshape(-1, 1)
     if canonical is None:
-        radius = check_nonnegative("radius", radius)
-        beta = np.array([_polarizability(f, float(radius), float(conductivity)) for f in freq[:, 0]])
-        values = canonical_values_from_beta(rho, 1.0, radius, beta[:, None])
+        radius = float(check_nonnegative("radius", radius))
+        beta = np.array([_polarizability(f, radius, float(conductivity)) for f in freq[:, 0].tolist()])
+        values = canonical_values_unchecked(rho, 1.0, radius, beta[:, None])  # rho > 0, radius >= 0 checked
     else:
         values = canonical(rho, 1.0, freq, radius, conductivity)
     shape = (len(freq), len(rho))

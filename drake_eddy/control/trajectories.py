@@ -33,6 +33,7 @@ Utah "Block U" at constant heading, default pace about the paper's 72 minutes) a
 Invalid input raises ValueError naming the argument.
 """
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -121,6 +122,18 @@ def _profile(tau, duration, distance, blend, peak, peak_acceleration):
     return np.where(hold, 0.0, s), np.where(hold, 0.0, v), np.where(hold, 0.0, a)
 
 
+def _profile_at(tau, duration, distance, blend, peak, peak_acceleration):
+    """``_profile`` at one time (Python floats, the same branches): (s, ds/dt, d2s/dt2)."""
+    if blend <= 0.0:
+        return 0.0, 0.0, 0.0
+    if tau < blend:
+        return _blend(tau, blend, peak_acceleration)
+    if tau > duration - blend:
+        s, v, a = _blend(min(max(duration - tau, 0.0), blend), blend, peak_acceleration)
+        return distance - s, v, -a
+    return 0.5 * peak * blend + peak * (tau - blend), peak, 0.0
+
+
 # ------------------------------------------------------------------------------------------ samples
 
 
@@ -186,6 +199,9 @@ class PlanarTrajectory:
         self._yaw_sign = np.array([s["yaw_sign"] for s in segments], dtype=float)
         self._kinds = tuple(s["kind"] for s in segments)
         self._waypoints = np.array(waypoints, dtype=float).reshape(-1, 2)
+        self._t0_list = self._t0.tolist()
+        self._segments = list(zip(self._t0_list, *(a.tolist() for a in (  # per segment, for ``sample``
+            self._duration_each, self._distance, self._blend, self._peak, self._accel, self._yaw_sign))))
         for array in (self._t0, self._duration_each, self._blend, self._peak, self._distance,
                       self._accel, self._p0, self._dir, self._yaw0, self._yaw_sign, self._waypoints):
             array.flags.writeable = False
@@ -277,11 +293,16 @@ class PlanarTrajectory:
     def sample(self, t):
         """The reference at time ``t`` [s] (scalar; clamped to [0, duration]) as a ReferenceSample."""
         t = _finite_scalar("t", t)
-        batch = self._evaluate(np.array([t]))
-        return ReferenceSample(
-            position=batch.position[0], velocity=batch.velocity[0], acceleration=batch.acceleration[0],
-            yaw=float(batch.yaw[0]), yaw_rate=float(batch.yaw_rate[0]),
-            yaw_acceleration=float(batch.yaw_acceleration[0]))
+        # ``_evaluate`` at one time, in Python floats (a controller samples once per step)
+        t = min(max(t, 0.0), self.duration)
+        k = min(max(bisect.bisect_right(self._t0_list, t) - 1, 0), len(self._segments) - 1)
+        t0, duration, distance, blend, peak, accel, sign = self._segments[k]
+        tau = min(max(t - t0, 0.0), duration)
+        s, v, a = (float(x) for x in _profile_at(tau, duration, distance, blend, peak, accel))
+        direction = self._dir[k]
+        return ReferenceSample(position=self._p0[k] + direction * s, velocity=direction * v,
+                               acceleration=direction * a, yaw=float(self._yaw0[k] + sign * s),
+                               yaw_rate=sign * v, yaw_acceleration=sign * a)
 
     def sample_many(self, times):
         """The reference at ``times`` (T,) [s] (each clamped to [0, duration]): (T, 2) and (T,) arrays."""

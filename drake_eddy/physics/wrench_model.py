@@ -173,8 +173,12 @@ def canonical_values_from_beta(rho, dipole_strength, radius, beta):
     if np.any(rho == 0):
         raise ValueError("rho must be > 0 (the sphere cannot sit at the dipole)")
     m = check_nonnegative("dipole_strength", dipole_strength)
-    r = np.asarray(radius, dtype=float)
-    beta = np.asarray(beta, dtype=complex)
+    return canonical_values_unchecked(rho, m, np.asarray(radius, dtype=float), np.asarray(beta, dtype=complex))
+
+
+def canonical_values_unchecked(rho, m, r, beta):
+    """``canonical_values_from_beta`` without argument checks (float arrays, rho > 0, m >= 0; complex
+    beta), for a caller that validated them (the allocator, every control step)."""
     t0 = MU0 * m**2 * r**3 / rho**6
     f0 = t0 / rho
     repulsion = -3.0 * beta.real / (8.0 * np.pi) * f0

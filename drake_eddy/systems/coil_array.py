@@ -135,12 +135,17 @@ class CoilArray(LeafSystem):
         target = self._realisable(self._commands.Eval(context))
         thermal = context.get_discrete_state(self._thermal_state).get_value()
         temperatures, over = thermal[:3 * n].reshape(n, 3), thermal[3 * n:] > 0.5
+        any_over = over.any()
+        hottest = temperatures.max(axis=1)
         derating = self._no_derating
-        if self._thermal is not None:
-            derating = np.where(over, 0.0, self._thermal.derating(temperatures.max(axis=1)))
+        # (below the warning temperature the derating is exactly 1: skipped)
+        if self._thermal is not None and (any_over or hottest.max() > self._thermal.warning_c):
+            derating = np.where(over, 0.0, self._thermal.derating(hottest))
             target[:, STRENGTH] *= derating
         failed = self.failed(context.get_time()) if self._failures else self._none_failed
-        target[failed | over] = 0.0
+        off = failed | over
+        if off.any():
+            target[off] = 0.0
         if self._tau > 0:
             previous = context.get_discrete_state(self._dipoles).get_value().reshape(target.shape)
             target[:, STRENGTH] /= np.sqrt(1.0 + (2.0 * np.pi * target[:, FREQ] * self._tau) ** 2)
@@ -155,9 +160,11 @@ class CoilArray(LeafSystem):
                 # = rotating_mean_square_currents(axis, M): M^2 (a_k^2 + b_k^2) / 2
                 mean_square[k] = 0.5 * target[k, STRENGTH] ** 2 * self._unit_mean_square(k, target[k, AXIS])
             temperatures = self._thermal.step(temperatures, self._thermal.power(mean_square), self._period)
-            over = self._thermal.update_faults(over, temperatures.max(axis=1))
+            hottest = temperatures.max(axis=1)
+            if any_over or hottest.max() >= self._thermal.limit_c:  # (else no coil faults: skipped)
+                over = self._thermal.update_faults(over, hottest)
         discrete_state.get_mutable_vector(self._dipoles).set_value(target.reshape(-1))
-        discrete_state.get_mutable_vector(self._thermal_state).set_value(
-            np.concatenate([temperatures.reshape(-1), over.astype(float)]))
-        discrete_state.get_mutable_vector(self._health).set_value(
-            make_health(~(failed | over), derating, temperatures.max(axis=1)))
+        thermal = np.empty(4 * n)
+        thermal[:3 * n], thermal[3 * n:] = temperatures.reshape(-1), over
+        discrete_state.get_mutable_vector(self._thermal_state).set_value(thermal)
+        discrete_state.get_mutable_vector(self._health).set_value(make_health(~(failed | over), derating, hottest))
