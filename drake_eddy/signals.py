@@ -27,6 +27,8 @@ Layouts (SI units; frames as in the architecture notes):
 - ``SpatialForce`` (6): [tau; f] (Drake's order): torque [N m] about the object centre, force [N], world.
 """
 
+import math
+
 import numpy as np
 
 from drake_eddy.physics.geometry import matrix_of_quaternion, quaternion_of_matrix
@@ -84,6 +86,7 @@ MarkerMeasurement = namedview("MarkerMeasurement", ["valid", "t_capture", "x", "
 MEASUREMENT_SIZE = MarkerMeasurement.size
 MEASUREMENT_POSITION = slice(2, 5)
 MEASUREMENT_QUATERNION = slice(5, 9)
+MEASUREMENT_VALID, MEASUREMENT_T_CAPTURE = MarkerMeasurement.index("valid"), MarkerMeasurement.index("t_capture")
 
 
 def invalid_measurement():
@@ -95,13 +98,17 @@ def invalid_measurement():
 
 def measurement_valid(measurement):
     """True if the (9,) ``measurement`` holds a valid, finite detection with a non-zero quaternion."""
-    m = np.asarray(measurement, dtype=float)
-    return bool(m[0] > 0.5 and np.all(np.isfinite(m)) and np.linalg.norm(m[MEASUREMENT_QUATERNION]) > 0)
+    m = np.asarray(measurement, dtype=float).tolist()  # Python floats: nine numbers
+    return bool(m[MEASUREMENT_VALID] > 0.5 and all(map(math.isfinite, m))
+                and sum(x * x for x in m[MEASUREMENT_QUATERNION]) > 0)
 
 
 def make_measurement(valid, t_capture, position, quaternion_wxyz):
     """The (9,) measurement vector of a pose: ``position`` (3) [m] and unit quaternion [w, x, y, z]."""
-    return np.array([float(valid), float(t_capture), *np.asarray(position, float), *np.asarray(quaternion_wxyz, float)])
+    m = np.empty(MEASUREMENT_SIZE)
+    m[MEASUREMENT_VALID], m[MEASUREMENT_T_CAPTURE] = valid, t_capture
+    m[MEASUREMENT_POSITION], m[MEASUREMENT_QUATERNION] = position, quaternion_wxyz
+    return m
 
 
 def measurement_rotation(measurement):
@@ -140,10 +147,12 @@ def coil_rows(vector, num_coils=None):
 
 def active_rows(rows):
     """Boolean (N,): rows that drive a field: finite, M > 0, a non-zero axis and f >= 0."""
-    rows = np.asarray(rows, dtype=float)
-    axis = rows[:, AXIS]  # (a NaN compares False and fails the finite test anyway)
-    return (np.isfinite(rows).all(axis=1) & (rows[:, STRENGTH] > 0) & (np.einsum("ij,ij->i", axis, axis) > 0)
-            & (rows[:, FREQ] >= 0))
+    # Python floats: a handful of coils, where numpy's per-call cost exceeds the work
+    def active(row):
+        x, y, z = row[AXIS]
+        return all(map(math.isfinite, row)) and row[STRENGTH] > 0 and row[FREQ] >= 0 and x * x + y * y + z * z > 0
+
+    return np.array([active(row) for row in np.asarray(rows, dtype=float).tolist()], dtype=bool).reshape(-1)
 
 
 CoilHealth = namedview("CoilHealth", ["healthy", "derating", "temperature_c"])

@@ -60,6 +60,7 @@ class EddyCurrentWrench(LeafSystem):
         self._ellipsoid = ellipsoid
         self._model = model
         self._body_index = BodyIndex(int(body_index))
+        self._index = int(body_index)
         self._coil_positions = np.asarray(coil_positions, dtype=float).reshape(-1, 3)
         self._p_BoBc_B = np.asarray(p_BoBc_B, dtype=float).reshape(3)
         self._validate_parameters(radius, conductivity)
@@ -93,7 +94,7 @@ class EddyCurrentWrench(LeafSystem):
 
     def sphere_position(self, context):
         """p_WBc [m], the sphere centre in the world."""
-        X_WB = self._body_poses.Eval(context)[int(self._body_index)]
+        X_WB = self._body_poses.Eval(context)[self._index]
         return X_WB.multiply(self._p_BoBc_B)
 
     def angular_velocity(self, context):
@@ -101,7 +102,7 @@ class EddyCurrentWrench(LeafSystem):
         unconnected."""
         if not self._velocities.HasValue(context):
             return np.zeros(3)
-        return np.asarray(self._velocities.Eval(context)[int(self._body_index)].rotational(), dtype=float)
+        return np.asarray(self._velocities.Eval(context)[self._index].rotational(), dtype=float)
 
     def _calc_wrench(self, context, output):
         radius, conductivity = self.get_object_parameters(context)

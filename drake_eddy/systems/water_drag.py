@@ -31,13 +31,14 @@ class WaterDrag(LeafSystem):
             check_positive(f"drag coefficient {name}", value, allow_zero=True)
         self._coefficients = coefficients
         self._body_index = BodyIndex(int(body_index))
+        self._index = int(body_index)
         self._velocities = self.DeclareAbstractInputPort(
             "body_spatial_velocities", Value[List[SpatialVelocity]]())
         self.DeclareAbstractOutputPort(
             "spatial_forces", lambda: Value[List[ExternallyAppliedSpatialForce_[float]]](), self._calc)
 
     def _calc(self, context, output):
-        V_WB = self._velocities.Eval(context)[int(self._body_index)].get_coeffs()
+        V_WB = self._velocities.Eval(context)[self._index].get_coeffs()
         wrench = drag_wrench(V_WB, **self._coefficients)
         force = ExternallyAppliedSpatialForce_[float]()
         force.body_index = self._body_index
