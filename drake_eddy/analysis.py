@@ -9,7 +9,8 @@ import numpy as np
 
 from drake_eddy.control.trajectories import make_trajectory
 from drake_eddy.physics.geometry import matrix_of_quaternion, wrap_angle, yaw_of_quaternions
-from drake_eddy.rig import object_offset_in_marker, object_parameters
+from drake_eddy.realism import true_object_offset_in_marker
+from drake_eddy.rig import object_parameters
 from drake_eddy.signals import (
     FORCE,
     MEASUREMENT_POSITION,
@@ -25,8 +26,9 @@ _VALID = MarkerMeasurement.index("valid")
 
 def object_track(scenario, data):
     """(t, xy (T,2), yaw (T,)) of the true object centre from the logged true marker pose, from its
-    first frame on."""
-    p_MBo = object_offset_in_marker(scenario.object.shape)
+    first frame on (the object where it truly hangs: off the raft's axis with realism's calibration
+    errors, realism.true_object_offset_in_marker)."""
+    p_MBo = true_object_offset_in_marker(scenario)
     rows = data["marker_pose"][data["marker_pose"][:, _VALID] > 0]
     xy = np.array([(row[MEASUREMENT_POSITION] + matrix_of_quaternion(row[MEASUREMENT_QUATERNION]) @ p_MBo)[:2]
                    for row in rows]).reshape(-1, 2)
@@ -78,6 +80,15 @@ def estimate_summary(scenario, data):
             "conductivity_true": float(object_parameters(scenario)[1])}
 
 
+def coil_switches(coil):
+    """The number of coil switches in a sequence of active coils (allocation info's ``coil`` per control
+    step, -1 when all are off): changes of the active coil between consecutive steps with a coil on (a
+    coil switching off and the same one on again is no switch)."""
+    on = np.asarray(coil, dtype=float)
+    on = on[on >= 0]
+    return int(np.count_nonzero(on[1:] != on[:-1]))
+
+
 def summarize(scenario, data, wall_time_s):
     """The run's summary (summary.json): the scenario's kind, times, the raft's motion, the largest
     eddy-current wrench and, in closed loop, the tracking errors, the allocator and the estimate."""
@@ -113,6 +124,10 @@ def summarize(scenario, data, wall_time_s):
             "position_error_final_m": float(position[-1]),
             "heading_error_mean_rad": float(np.mean(heading)),
             "heading_error_max_rad": float(np.max(heading)),
+            # counted on the log samples (log_period <= 0.1 s: every step at the default 0.2 s control period)
+            "coil_switches_per_minute": coil_switches(info[:, AllocationInfo.index("coil")])
+            / (float(data["allocation_info_t"][-1] - data["allocation_info_t"][0]) / 60.0)
+            if len(info) > 1 else 0.0,
         }
         if scenario.controller.adaptive is not None:
             summary["estimate"] = estimate_summary(scenario, data)

@@ -9,7 +9,6 @@ angles in degrees where the field name says ``deg``.
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import List, Optional
 
 import yaml
@@ -20,7 +19,9 @@ from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.sensors import CameraConfig
 
 from drake_eddy.config_schema import check_schema, read_yaml
+from drake_eddy.models_path import project_file
 from drake_eddy.physics.bodies import PAPER_OBJECTS
+from drake_eddy.realism import RealismConfig, realism_problems
 from drake_eddy.rig_config import CoilConfig, RigConfig, rig_problems  # noqa: F401 (CoilConfig: part of the schema)
 
 
@@ -98,9 +99,19 @@ class SensorConfig:
 
 
 @dataclass
-class OpenLoopConfig:
-    """Fixed coil commands, one row [M, w_x, w_y, w_z, f_hz] per coil (missing rows: coil off)."""
+class OpenLoopStep:
+    """From ``start`` [s] on (until the next step's start), the coil ``commands``, one row
+    [M, w_x, w_y, w_z, f_hz] per coil (missing rows: coil off; no rows: all off)."""
+    start: float = 0.0
     commands: List[List[float]] = field(default_factory=list)
+
+
+@dataclass
+class OpenLoopConfig:
+    """Fixed coil commands, one row [M, w_x, w_y, w_z, f_hz] per coil (missing rows: coil off), or a
+    ``schedule`` of OpenLoopStep (starts increasing; before the first start the ``commands``)."""
+    commands: List[List[float]] = field(default_factory=list)
+    schedule: List[OpenLoopStep] = field(default_factory=list)
 
 
 @dataclass
@@ -128,7 +139,8 @@ class AdaptiveConfig:
     "momentum"; ``loss`` "acceleration" or "force"; the most recent ``window`` samples, each a time
     window of 2 ``baseline`` s, ``stride`` s apart; box bounds [m] and [S/m]; ``estimate_conductivity``
     false holds sigma at the controller's belief; ``model_drag``: the estimator knows the water drag
-    (the scenario's drag coefficients, as calibrated on the rig); ``max_radius_std`` [m]: a step is
+    (the controller's believed drag, ``controller.drag``, by default the scenario's drag coefficients,
+    as calibrated on the rig); ``max_radius_std`` [m]: a step is
     taken only when the window determines the radius at least this well. The estimate starts from
     ``controller.radius`` / ``controller.conductivity``."""
     method: str = "gauss_newton"
@@ -145,10 +157,29 @@ class AdaptiveConfig:
 
 @dataclass
 class ControllerConfig:
-    """The control stack: discrete ``period`` [s]; ``allocator`` "continuous" (the paper's) or "canonical"
-    (the three-mode baseline of Pham et al.); PD gains from natural frequencies [rad/s] and a damping
+    """The control stack: discrete ``period`` [s]; ``allocator`` "continuous" (the paper's: one coil at a
+    time), "canonical" (the three-mode baseline of Pham et al.) or "multi_coil" (several coils at once,
+    each at its own frequency within ``rig.freq_bounds_hz``, at least 1 Hz apart:
+    control.allocation.allocate_multi); PD gains from natural frequencies [rad/s] and a damping
     ratio; ``torque_weight`` [m^-2], the weight of tau_z against f_x, f_y in the allocation (the planar
     rig weights only these three); ``max_staleness`` [s], the pose age beyond which all coils go off.
+
+    The tracking law (systems.wrench_controller; the paper's controller is PD with the reference's
+    feed-forward acceleration, ``feed_forward_drag: false, integral_bandwidth: 0, switch_margin: null``):
+    ``feed_forward_drag`` (default true): add the wrench that cancels the believed water drag at the
+    reference velocity; ``drag`` (a DragConfig, default null: the scenario's ``drag``, the one the
+    simulator applies): the water drag the control stack believes, for the feed-forward and the
+    adaptive estimator's drag model (set it to study a raft whose drag is not known exactly);
+    ``integral_bandwidth`` [rad/s] (default 0.1; 0: none; at most min(position_bandwidth,
+    yaw_bandwidth)): integral action, the gains placing the closed loop's poles at the PD pair and at
+    -integral_bandwidth (wrench_controller.pid_gains), the integral held while the pose is stale or the
+    coils are off (by the allocator or the operator), integrating only while the error is within
+    ``integral_band`` ([m, rad], default [2e-3, 0.035]) and contributing at most
+    ``integral_max_acceleration`` ([m/s^2, rad/s^2], default [5e-5, 1e-3], times the believed mass and
+    inertia). ``switch_margin`` (default 0.05; null: none): hysteresis in the coil choice of the
+    continuous and multi_coil allocators: the last step's coil is kept unless another coil's relative
+    residual is lower by more than this. ``choose_frequency`` (default false): the continuous (one-coil)
+    allocator chooses the rotation frequency within ``rig.freq_bounds_hz`` (otherwise ``rig.freq_hz``).
     ``canonical_model``: a canonical model fitted to measured wrenches (``drake-eddy fit-canonical``; a
     path loaded by physics.canonical_model.load_canonical_model) for the allocator, instead of the
     far-field sphere's canonical values (the adaptive estimator keeps the sphere's, whose radius and
@@ -157,11 +188,19 @@ class ControllerConfig:
     simulator's object (a known object)."""
     period: float = 0.2
     allocator: str = "continuous"
-    position_bandwidth: float = 0.15
-    yaw_bandwidth: float = 0.3
+    position_bandwidth: float = 0.2
+    yaw_bandwidth: float = 0.4
     damping_ratio: float = 1.0
     torque_weight: float = 100.0
     max_staleness: float = 0.5
+    feed_forward_drag: bool = True
+    drag: Optional[DragConfig] = None
+    integral_bandwidth: float = 0.1
+    integral_max_acceleration: List[float] = field(default_factory=lambda: [5.0e-5, 1.0e-3])
+    integral_band: List[float] = field(default_factory=lambda: [2.0e-3, 0.035])
+    switch_margin: Optional[float] = 0.05
+    scale_infeasible: bool = True
+    choose_frequency: bool = False
     radius: Optional[float] = None
     conductivity: Optional[float] = None
     density: Optional[float] = None
@@ -200,7 +239,8 @@ class Scenario:
     ``time_step`` [s] (with the rendered camera the largest step, the sim station stepping at the
     camera period / 2^m not above it: stations.sim_station.plant_time_step) and the ``simulator``
     settings, the simulated
-    ``duration`` [s], the ``seed`` of every random draw and the ``faults`` injected into the simulated rig."""
+    ``duration`` [s], the ``seed`` of every random draw, the ``faults`` injected into the simulated rig
+    and its non-idealities, ``realism`` (drake_eddy.realism: all off by default)."""
     rig: RigConfig = field(default_factory=RigConfig)
     object: ObjectConfig = field(default_factory=ObjectConfig)
     raft: RaftConfig = field(default_factory=RaftConfig)
@@ -214,6 +254,7 @@ class Scenario:
     faults: FaultsConfig = field(default_factory=FaultsConfig)
     duration: float = 60.0
     seed: int = 0
+    realism: RealismConfig = field(default_factory=RealismConfig)
 
 
 def _validate(scenario, where):
@@ -228,6 +269,7 @@ def _validate(scenario, where):
     if scenario.sensor.kind not in ("ideal", "rendered"):
         problems.append(f"sensor.kind: {scenario.sensor.kind!r} is not 'ideal' or 'rendered'")
     problems += rig_problems(scenario.rig)
+    problems += realism_problems(scenario)
     for name in ("time_step", "duration", "sensor.rate_hz"):
         value = scenario
         for part in name.split("."):
@@ -247,13 +289,33 @@ def _validate(scenario, where):
             problems.append("controller: needs a trajectory")
         if scenario.raft.variant != "planar":
             problems.append("controller: the control stack is planar (x, y, yaw); the free variant runs open loop")
-        if scenario.controller.allocator not in ("continuous", "canonical"):
-            problems.append(f"controller.allocator: {scenario.controller.allocator!r} is not 'continuous' or "
-                            "'canonical'")
+        c = scenario.controller
+        if c.allocator not in ("continuous", "canonical", "multi_coil"):
+            problems.append(f"controller.allocator: {c.allocator!r} is not 'continuous', 'canonical' or "
+                            "'multi_coil'")
+        if c.choose_frequency and c.allocator != "continuous":
+            problems.append(f"controller.choose_frequency: only the continuous allocator chooses a frequency "
+                            f"(multi_coil always does, canonical never), got allocator {c.allocator!r}")
         for key in ("period", "position_bandwidth", "yaw_bandwidth", "damping_ratio", "max_staleness"):
-            value = getattr(scenario.controller, key)
+            value = getattr(c, key)
             if not (math.isfinite(value) and value > 0):
                 problems.append(f"controller.{key}: must be finite and > 0, got {value!r}")
+        limit = min(c.position_bandwidth, c.yaw_bandwidth)
+        if not (math.isfinite(c.integral_bandwidth) and 0 <= c.integral_bandwidth <= limit):
+            problems.append(f"controller.integral_bandwidth: must be >= 0 and at most "
+                            f"min(position_bandwidth, yaw_bandwidth) = {limit:g} rad/s, got {c.integral_bandwidth!r}")
+        for key in ("integral_max_acceleration", "integral_band"):
+            pair = getattr(c, key)
+            if len(pair) != 2 or not all(math.isfinite(v) and v >= 0 for v in pair):
+                problems.append(f"controller.{key}: needs [position, yaw], finite and >= 0, got {pair!r}")
+        if c.switch_margin is not None and not (math.isfinite(c.switch_margin) and c.switch_margin >= 0):
+            problems.append(f"controller.switch_margin: must be finite and >= 0 (or null: none), "
+                            f"got {c.switch_margin!r}")
+        if c.drag is not None:
+            for key in ("linear", "quadratic", "angular_linear", "angular_quadratic"):
+                value = getattr(c.drag, key)
+                if not (math.isfinite(value) and value >= 0):
+                    problems.append(f"controller.drag.{key}: must be finite and >= 0, got {value!r}")
         for key in ("radius", "conductivity", "density"):
             value = getattr(scenario.controller, key)
             if value is not None and not (math.isfinite(value) and value > 0):
@@ -289,6 +351,16 @@ def _validate(scenario, where):
         for i, row in enumerate(scenario.open_loop.commands):
             if len(row) != 5:
                 problems.append(f"open_loop.commands[{i}]: needs 5 numbers [M, w_x, w_y, w_z, f_hz], got {row!r}")
+        starts = [step.start for step in scenario.open_loop.schedule]
+        if not all(math.isfinite(t) and t >= 0 for t in starts) or any(b <= a for a, b in zip(starts, starts[1:])):
+            problems.append(f"open_loop.schedule: starts must be finite, >= 0 and increasing, got {starts!r}")
+        for i, step in enumerate(scenario.open_loop.schedule):
+            if len(step.commands) > len(scenario.rig.coils):
+                problems.append(f"open_loop.schedule[{i}].commands: more rows than coils")
+            for j, row in enumerate(step.commands):
+                if len(row) != 5:
+                    problems.append(f"open_loop.schedule[{i}].commands[{j}]: needs 5 numbers [M, w_x, w_y, w_z, "
+                                    f"f_hz], got {row!r}")
     for i, failure in enumerate(scenario.faults.coil_failures):
         if not 0 <= failure.coil < len(scenario.rig.coils):
             problems.append(f"faults.coil_failures[{i}].coil: {failure.coil} is not a coil index "
@@ -303,7 +375,8 @@ def _validate(scenario, where):
 
 
 def load_scenario(filename=None, scenario_name=None, scenario_text=None):
-    """Loads ``scenario_name`` from ``filename`` (a mapping of named scenarios), then applies the YAML
+    """Loads ``scenario_name`` from ``filename`` (a mapping of named scenarios; a relative name not found
+    from the working directory is looked up in the project, project_file), then applies the YAML
     mapping ``scenario_text`` on top (Drake hardware_sim's --scenario_text). Either may be omitted;
     with neither, the defaults. Raises ScenarioError naming the key, the scenario and the file."""
     scenario = Scenario()
@@ -311,14 +384,14 @@ def load_scenario(filename=None, scenario_name=None, scenario_text=None):
     if filename is not None:
         where = f"{filename}, scenario {scenario_name!r}"
         try:
-            raw = read_yaml(Path(filename).read_text())
+            raw = read_yaml(project_file(filename).read_text())
         except (OSError, yaml.YAMLError) as e:
             raise ScenarioError(f"{filename}: cannot read the scenario file: {e}") from e
         if not isinstance(raw, dict) or scenario_name not in raw:
             names = sorted(raw) if isinstance(raw, dict) else []
             raise ScenarioError(f"{filename}: no scenario named {scenario_name!r} (there are: {', '.join(names)})")
-        scenario = _load_checked(raw[scenario_name], where, dict(filename=str(filename), child_name=scenario_name),
-                                 scenario)
+        source = dict(filename=str(project_file(filename)), child_name=scenario_name)
+        scenario = _load_checked(raw[scenario_name], where, source, scenario)
     if scenario_text:
         where_text = f"{where} + --scenario_text"
         try:
@@ -343,7 +416,7 @@ def _load_checked(raw, where, source, defaults):
 
 def scenario_names(filename):
     """The scenario names in a scenario file, in file order (YAML anchors' helper entries included)."""
-    return list(read_yaml(Path(filename).read_text()))
+    return list(read_yaml(project_file(filename).read_text()))
 
 
 def dump_scenario(scenario):

@@ -60,20 +60,27 @@ print(physics_report.format_table(physics_report.canonical_case_table()))'''),
 
 notebook("notebooks/fig6_tracking_study.ipynb", [
     ("md", "# Tracking error study (the paper's Fig. 6)\n\n"
-           "Six conditions, five trials (seeds) each, on the simulated rig with the ideal marker sensor: the "
-           "Pham et al. baseline (three-mode allocation), the known copper sphere, and adaptive estimation "
-           "for the copper and aluminium spheres, the copper cuboid and the aluminium cylinder (controller "
+           "Ten conditions, five trials (seeds) each, on the simulated rig with the ideal marker sensor. "
+           "With the paper's controller (PD, no drag feed-forward, no integral action): the Pham et al. "
+           "baseline (three-mode allocation) and the continuous model. With this repository's controller "
+           "(issue 15: drag feed-forward, integral action, coil hysteresis, requests scaled to the coils' "
+           "authority): the baseline allocation, the known copper sphere with one coil at 10 Hz, with the "
+           "frequency chosen in 8.5-11.5 Hz, and with several coils at once; and adaptive estimation for "
+           "the copper and aluminium spheres, the copper cuboid and the aluminium cylinder (controller "
            "belief starts at r = 30 mm). Per trial the mean position and heading errors over the whole "
-           "square (1200 s). The full study is `drake-eddy sweep` into out/fig6 (about 15 min on 2 cores); "
+           "square (1200 s). The full study is `drake-eddy sweep` into out/fig6 (about 60 min on 2 cores); "
            "rerunning this notebook reuses finished trials."),
     ("code", HEAD),
     ("code", '''from drake_eddy.sweep import grid, run_sweep
 
-CONDITIONS = {"Pham baseline": "SquareCopperCanonical", "known copper": "SquareCopper",
+CONDITIONS = {"paper: Pham baseline": "SquareCopperCanonicalPaperController",
+              "paper: continuous": "SquareCopperPaperController",
+              "baseline allocation": "SquareCopperCanonical", "known copper": "SquareCopper",
+              "frequency band": "SquareCopperBand", "several coils": "SquareCopperMultiCoil",
               "adaptive copper": "SquareCopperAdaptive", "adaptive aluminium": "SquareAluminiumAdaptive",
               "adaptive cuboid": "SquareCuboidAdaptive", "adaptive cylinder": "SquareCylinderAdaptive"}
 seeds = [0] if SHORT else range(5)
-text = "duration: 20.0" if SHORT else ""
+text = "duration: 12.0" if SHORT else ""
 out = Path("out/notebook_fig6_short") if SHORT else Path("out/fig6")
 rows = run_sweep(grid("diagrams/square.yaml", CONDITIONS.values(), seeds, text), out, workers=2, progress=False)
 failed = [r for r in rows if r["status"] != "ok"]
@@ -85,11 +92,11 @@ for label, name in CONDITIONS.items():
     heading = np.degrees([float(r["heading_error_mean_rad"]) for r in mine])
     table.append((label, len(mine), position.mean(), position.min(), position.max(),
                   heading.mean(), heading.min(), heading.max()))
-print(f"{'condition':<20s} {'trials':>6s} {'position error mean (min-max) [mm]':>36s} "
+print(f"{'condition':<22s} {'trials':>6s} {'position error mean (min-max) [mm]':>36s} "
       f"{'heading error mean (min-max) [deg]':>36s}")
 for label, n, p, p0, p1, h, h0, h1 in table:
-    print(f"{label:<20s} {n:>6d} {p:>14.3f} ({p0:.3f}-{p1:.3f}) {h:>20.3f} ({h0:.3f}-{h1:.3f})")
-fig, (ax_p, ax_h) = plt.subplots(1, 2, figsize=(12, 4))
+    print(f"{label:<22s} {n:>6d} {p:>14.3f} ({p0:.3f}-{p1:.3f}) {h:>20.3f} ({h0:.3f}-{h1:.3f})")
+fig, (ax_p, ax_h) = plt.subplots(1, 2, figsize=(14, 4.5))
 labels = [t[0] for t in table]
 for ax, (mean, low, high), unit in ((ax_p, (2, 3, 4), "position error [mm]"), (ax_h, (5, 6, 7), "heading error [deg]")):
     values = np.array([[t[mean], t[low], t[high]] for t in table])
@@ -158,4 +165,102 @@ ax.set_aspect("equal")
 ax.legend()
 print(f"{summary['sim_time_s']:.0f} s simulated in {summary['wall_time_s']:.0f} s; mean position error "
       f"{summary['tracking']['position_error_mean_m'] * 1e3:.3f} mm")'''),
+])
+
+notebook("notebooks/robustness_study.ipynb", [
+    ("md", "# Robustness: which non-ideality costs how much (issue 13)\n\n"
+           "The copper sphere's square (1200 s, ideal marker sensor) on the simulated rig with each non-ideality "
+           "of the Realistic scenarios alone, then all together (diagrams/robustness.yaml, values and sources in "
+           "drake_eddy/realism.py), three seeds each (a seed draws the rig's calibration errors and every noise), "
+           "with the continuous model's allocator and with the three-mode baseline of Pham et al. Then the lens "
+           "(which needs the rendered camera) in shorter rendered runs. The full study takes hours on 2 cores "
+           "(RUNTIME_PLACEHOLDER; out/robustness, its table in out/robustness/table.md, the camera's in "
+           "out/robustness_camera/table.md); rerunning reuses finished trials."),
+    ("code", HEAD),
+    ("code", '''from drake_eddy.sweep import Trial, run_sweep
+
+CONDITIONS = {"ideal": "RobustIdeal", "calibration errors": "RobustCalibration",
+              "  of which coil gains, axes, positions": "RobustCoilErrors", "  of which drag": "RobustDragError",
+              "  of which object offset": "RobustObjectOffset", "electrical": "RobustElectrical",
+              "electrical, allocator unaware": "RobustElectricalUnaware", "camera timing": "RobustCamera",
+              "water": "RobustWater", "all together": "RobustAll"}
+ALLOCATORS = {"continuous": "", "three-mode": "controller: {allocator: canonical}\\n"}
+BASELINE = ("ideal", "all together")  # the three-mode baseline's conditions (each source alone: continuous only)
+if SHORT:
+    CONDITIONS = {k: CONDITIONS[k] for k in BASELINE}
+seeds = [0] if SHORT else range(3)
+duration = "duration: 8.0\\n" if SHORT else ""
+out = Path("out/notebook_robustness_short") if SHORT else Path("out/robustness")
+trials = [Trial("diagrams/robustness.yaml", name, seed, text + duration) for seed in seeds
+          for label, name in CONDITIONS.items() for allocator, text in ALLOCATORS.items()
+          if allocator == "continuous" or label in BASELINE]
+rows = run_sweep(trials, out, workers=2, progress=False)
+ids = {t.id for t in trials}
+rows = [r for r in rows if r["id"] in ids]
+print(f"{len(rows)} trials, {sum(r['status'] != 'ok' for r in rows)} failed")'''),
+    ("code", '''def stats(condition, allocator, column, scale):
+    text = ALLOCATORS[allocator] + duration
+    values = np.array([float(r[column]) * scale for r in rows if r["status"] == "ok"
+                       and r["scenario_name"] == CONDITIONS[condition] and r["scenario_text"] == text])
+    return values.mean(), values.min(), values.max()
+
+position = {(c, a): stats(c, a, "position_error_mean_m", 1e3) for c in CONDITIONS for a in ALLOCATORS
+            if a == "continuous" or c in BASELINE}
+heading = {(c, a): stats(c, a, "heading_error_mean_rad", 180 / np.pi) for c in CONDITIONS for a in ALLOCATORS
+           if a == "continuous" or c in BASELINE}
+worst = {(c, a): stats(c, a, "position_error_max_m", 1e3) for c in CONDITIONS for a in ALLOCATORS
+         if a == "continuous" or c in BASELINE}
+lines = [f"seeds {', '.join(sorted({r['seed'] for r in rows}))}: mean (min-max over the seeds)", "",
+         "| condition | position error mean [mm] | cost against ideal [mm] | position error max [mm] | "
+         "heading error mean [deg] |", "|---|---|---|---|---|"]
+for (c, a), (p, p0, p1) in position.items():
+    cost = p - position[("ideal", a)][0]
+    lines.append(f"| {c.strip()}, {a} | {p:.3f} ({p0:.3f}-{p1:.3f}) | {cost:+.3f} | {worst[(c, a)][0]:.3f} | "
+                 f"{heading[(c, a)][0]:.3f} ({heading[(c, a)][1]:.3f}-{heading[(c, a)][2]:.3f}) |")
+lines.append("")
+for c in BASELINE:
+    p_ratio = position[(c, "three-mode")][0] / position[(c, "continuous")][0]
+    h_ratio = heading[(c, "three-mode")][0] / heading[(c, "continuous")][0]
+    lines.append(f"{c}: the three-mode baseline's mean position error is {p_ratio:.2f} times the continuous "
+                 f"model's, its mean heading error {h_ratio:.2f} times")
+print("\\n".join(lines))
+(out / "table.md").write_text("\\n".join(lines) + "\\n")  # what the README's table shows'''),
+    ("code", '''fig, (ax_p, ax_h) = plt.subplots(1, 2, figsize=(13, 4.5))
+labels = [f"{c}\\n({a})" if a != "continuous" else c for c, a in position]
+x = np.arange(len(labels))
+for ax, values, unit in ((ax_p, position, "mean position error [mm]"), (ax_h, heading, "mean heading error [deg]")):
+    v = np.array(list(values.values()))
+    colors = ["tab:orange" if a == "three-mode" else "tab:blue" for _, a in values]
+    ax.bar(x, v[:, 0], yerr=[v[:, 0] - v[:, 1], v[:, 2] - v[:, 0]], capsize=3, color=colors)
+    ax.set_ylabel(unit)
+    ax.set_xticks(x, labels, rotation=35, ha="right")
+ax_p.set_title("blue: continuous model, orange: three-mode baseline (mean, min-max over seeds)")
+fig.tight_layout()'''),
+    ("md", "## The lens: the rendered camera (shorter runs)\n\n"
+           "The first 60 s of the square (on its first edge) seen through the rendered overhead camera: a pinhole "
+           "camera, the Realistic lens undistorted with the calibration `drake-eddy calibrate-camera` made from "
+           "synthetic chessboards (hardware/calibration/sim_realistic_camera.yaml), the same lens not calibrated, "
+           "and the whole Realistic scenario with both allocators. One seed; skipped in the tests' short mode "
+           "(rendering is slow; tests/test_realism.py runs the Realistic scenarios)."),
+    ("code", '''LENS = "realism: {camera: {distortion: [-0.12, 0.05, 0.0005, -0.0003, 0.0]}}\\n"
+CALIBRATED = "sensor: {kind: rendered, position_noise_m: 5.0e-4, rotation_noise_rad: 5.0e-3, " \\
+             "calibration_file: hardware/calibration/sim_realistic_camera.yaml}\\n"
+CAMERA = {"pinhole": ("SquareCopperCamera", ""), "lens, calibrated": ("SquareCopperCamera", LENS + CALIBRATED),
+          "lens, not calibrated": ("SquareCopperCamera", LENS),
+          "Realistic, continuous": ("SquareCopperRealistic", ""),
+          "Realistic, three-mode": ("SquareCopperRealistic", "controller: {allocator: canonical}\\n")}
+if SHORT:
+    print("camera study skipped in the short mode")
+else:
+    camera_trials = {label: Trial("diagrams/square.yaml", name, 0, text + "duration: 60.0\\n")
+                     for label, (name, text) in CAMERA.items()}
+    camera_rows = {r["id"]: r for r in run_sweep(list(camera_trials.values()), Path("out/robustness_camera"),
+                                                    workers=2, progress=False)}
+    lines = ["| camera | position error mean [mm] | max [mm] | heading error mean [deg] |", "|---|---|---|---|"]
+    for label, trial in camera_trials.items():
+        r = camera_rows[trial.id]
+        mean, worst = float(r["position_error_mean_m"]) * 1e3, float(r["position_error_max_m"]) * 1e3
+        lines.append(f"| {label} | {mean:.3f} | {worst:.3f} | {np.degrees(float(r['heading_error_mean_rad'])):.3f} |")
+    print("\\n".join(lines))
+    Path("out/robustness_camera/table.md").write_text("\\n".join(lines) + "\\n")'''),
 ])
