@@ -240,9 +240,10 @@ def _AddSimStationSystems(builder, scenario, station_plant, meshcat):
             raft_index, station_plant.X_RM, sensor.rate_hz, sensor.position_noise_m, sensor.rotation_noise_rad,
             sensor.dropout_probability, scenario.seed, planar=scenario.raft.variant == "planar",
             plant_time_step=plant.time_step(), blackouts=blackouts,
-            stamp_jitter_s=realism.camera.exposure_jitter_s))
+            stamp_jitter_s=realism.camera.exposure_jitter_s, truth_output=True))
         builder.Connect(body_poses, marker.get_input_port())
-        measurement = marker.get_output_port()
+        truth = marker.GetOutputPort("truth_measurement")  # the noise-free frames of the same sensor
+        measurement = marker.GetOutputPort("measurement")
         if realism.camera.latency_s > 0:
             delay = builder.AddNamedSystem("sensor_latency", FrameDelay(1.0 / sensor.rate_hz,
                                                                         realism.camera.latency_s))
@@ -253,10 +254,11 @@ def _AddSimStationSystems(builder, scenario, station_plant, meshcat):
         image = AddRenderedCamera(builder, station_plant, sensor.camera).get_output_port()
         builder.ExportOutput(AddCameraRealism(builder, scenario, image), contract.CAMERA_IMAGE)
 
-    truth_marker = builder.AddNamedSystem("truth_marker", MarkerSensor(
-        raft_index, station_plant.X_RM, 1.0 / sensor_period(scenario), plant_time_step=plant.time_step()))
-    builder.Connect(body_poses, truth_marker.get_input_port())
-    builder.ExportOutput(truth_marker.get_output_port(), "truth.marker_pose")
+        truth_marker = builder.AddNamedSystem("truth_marker", MarkerSensor(
+            raft_index, station_plant.X_RM, 1.0 / sensor_period(scenario), plant_time_step=plant.time_step()))
+        builder.Connect(body_poses, truth_marker.get_input_port())
+        truth = truth_marker.get_output_port()
+    builder.ExportOutput(truth, "truth.marker_pose")
     builder.ExportOutput(plant.get_state_output_port(), "truth.state")
     builder.ExportOutput(plant.get_body_poses_output_port(), "truth.body_poses")
     builder.ExportOutput(wrench.GetOutputPort("wrench"), "truth.wrench")

@@ -46,11 +46,15 @@ class MarkerSensor(LeafSystem):
     ``stamp_jitter_s`` [s]: exposure jitter, the frame's stamp t_capture in error against the time whose
     pose it shows by N(0, ``stamp_jitter_s``^2), clipped to +-half a period (from a generator seeded
     with (JITTER_STREAM, ``seed``, frame), so the other draws are those without jitter).
+    ``truth_output``: also an output port ``truth_measurement`` (9), the same frames without noise,
+    dropouts, blackouts or jitter (valid from the first frame, stamped with the frame's time): what a
+    second, noise-free MarkerSensor would give, from the same samples of the plant (one system instead
+    of two reading and interpolating the same poses).
     """
 
     def __init__(self, body_index, X_BM=RigidTransform(), rate_hz=30.0, position_noise_m=0.0,
                  rotation_noise_rad=0.0, dropout_probability=0.0, seed=0, planar=False, plant_time_step=None,
-                 blackouts=(), stamp_jitter_s=0.0):
+                 blackouts=(), stamp_jitter_s=0.0, truth_output=False):
         super().__init__()
         for name, value in (("position_noise_m", position_noise_m), ("rotation_noise_rad", rotation_noise_rad)):
             if not (np.isfinite(value) and value >= 0):
@@ -77,6 +81,10 @@ class MarkerSensor(LeafSystem):
         self._poses = self.DeclareAbstractInputPort("body_poses", Value[List[RigidTransform]]())
         self._state = self.DeclareDiscreteState(invalid_measurement())
         self.DeclareStateOutputPort("measurement", self._state)
+        self._truth = None
+        if truth_output:
+            self._truth = self.DeclareDiscreteState(invalid_measurement())
+            self.DeclareStateOutputPort("truth_measurement", self._truth)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self._step = None if plant_time_step is None else float(plant_time_step)
         if self._step is not None:  # [t_m (-inf: none yet), p_WM (3), quaternion (4)] at the last plant step
@@ -114,12 +122,17 @@ class MarkerSensor(LeafSystem):
         rng = np.random.default_rng([self._seed, frame]) if self._random else None
         if rng is not None:
             lost = rng.uniform() < self._dropout or lost
+        if self._truth is not None:
+            p_WM, q_WM = self._marker_pose(context)
+            discrete_state.get_mutable_vector(self._truth).set_value(
+                make_measurement(True, t, p_WM, canonical_quaternion(q_WM)))
         if lost:
             lost = MarkerMeasurement(context.get_discrete_state(self._state).get_value().copy())
             lost.valid = 0.0
             out.set_value(lost[:])
             return
-        p_WM, q_WM = self._marker_pose(context)
+        if self._truth is None:
+            p_WM, q_WM = self._marker_pose(context)
         if rng is not None:
             rotation, position = rng.standard_normal(3), rng.standard_normal(3)
             if self._sigma_r > 0:  # R_WM composed with exp([r]x), r in the world frame

@@ -97,3 +97,41 @@ def test_round_trip_of_the_layout():
 def test_bad_construction(kwargs, name):
     with pytest.raises(ValueError, match=name):
         MarkerSensor(1, **kwargs)
+
+
+def test_truth_output_is_a_noise_free_sensor_on_the_same_samples():
+    """truth_output: the noise-free frames of the same sampled (and interpolated) poses, whatever the
+    noise, dropouts, blackouts and stamp jitter of the measurement: equal to a second, noise-free
+    MarkerSensor reading the same moving body."""
+    from pydrake.common.cpp_param import List
+    from pydrake.common.value import Value
+    from pydrake.systems.framework import DiagramBuilder, LeafSystem
+    from pydrake.systems.primitives import LogVectorOutput
+
+    class Moving(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.DeclareAbstractOutputPort("poses", lambda: Value[List[RigidTransform]](), self._calc)
+
+        def _calc(self, context, output):
+            t = context.get_time()
+            output.set_value([RigidTransform(), RigidTransform(RollPitchYaw(0.1 * t, 0.0, 0.3 + 0.5 * t),
+                                                               [0.01 * t, -0.02 * t**2, 0.0])])
+
+    builder = DiagramBuilder()
+    source = builder.AddSystem(Moving())
+    noisy = builder.AddSystem(MarkerSensor(1, X_BM, rate_hz=30.0, position_noise_m=1e-3, rotation_noise_rad=5e-3,
+                                           dropout_probability=0.3, seed=3, plant_time_step=0.05,
+                                           blackouts=[(0.5, 0.4)], stamp_jitter_s=0.005, truth_output=True))
+    clean = builder.AddSystem(MarkerSensor(1, X_BM, rate_hz=30.0, plant_time_step=0.05))
+    for sensor in (noisy, clean):
+        builder.Connect(source.get_output_port(), sensor.get_input_port())
+    logs = [LogVectorOutput(sensor.GetOutputPort(port), builder, 1.0 / 30.0)
+            for sensor, port in ((noisy, "truth_measurement"), (clean, "measurement"), (noisy, "measurement"))]
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(3.0)
+    truth, expected, measured = (log.FindLog(simulator.get_context()).data().T for log in logs)
+    np.testing.assert_array_equal(truth, expected)
+    assert np.all(truth[1:, 0] == 1) and np.any(measured[1:, 0] == 0)  # the measurement lost frames
+    assert np.max(np.abs(measured[measured[:, 0] > 0, 2:5] - truth[measured[:, 0] > 0, 2:5])) > 1e-4  # and is noisy
