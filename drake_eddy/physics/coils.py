@@ -31,6 +31,7 @@ from drake_eddy.physics.dipole import (
     check_vector3,
     rotating_dipole,
     rotation_basis,
+    unit,
 )
 
 ESTIMATED_GAIN = 4.94  # A m^2 per A, public lab code ("estimate")
@@ -133,8 +134,7 @@ class Omnimagnet:
         b = A^-1 R^T v, so coil k peaks at sqrt(a_k^2 + b_k^2); M_max = i_max / max_k of that peak.
         With ``freq_hz`` [Hz], i_max is ``current_limit_at(freq_hz)`` (the voltage limit at f).
         """
-        a, b = self._unit_rotating_currents(axis)
-        peak_per_unit_m = np.max(np.hypot(a, b), axis=-1)
+        peak_per_unit_m = np.sqrt(np.max(self._unit_square_amplitudes(axis), axis=-1))
         return self.current_limit_at(freq_hz) / peak_per_unit_m
 
     def max_rotating_dipole_strength_any_axis(self, freq_hz=None):
@@ -148,8 +148,19 @@ class Omnimagnet:
     def rotating_mean_square_currents(self, axis, dipole_strength):
         """Mean over a rotation of each coil's squared current [A^2] (..., 3) for a dipole of strength
         ``dipole_strength`` M rotating about ``axis``: M^2 (a_k^2 + b_k^2) / 2 (the thermal model's input)."""
-        a, b = self._unit_rotating_currents(axis)
-        return 0.5 * np.asarray(dipole_strength, dtype=float)[..., None] ** 2 * (a * a + b * b)
+        return 0.5 * np.asarray(dipole_strength, dtype=float)[..., None] ** 2 * self._unit_square_amplitudes(axis)
+
+    def _unit_square_amplitudes(self, axis):
+        """a_k^2 + b_k^2 (..., 3) of ``_unit_rotating_currents`` in closed form: with g_k the k-th row of
+        A^-1 R_WC^T and (u, v, w) orthonormal, (g_k . u)^2 + (g_k . v)^2 = |g_k|^2 - (g_k . w)^2 (no
+        rotation basis needed)."""
+        w = unit("axis", axis)
+        along = w @ self._current_map.T  # g_k . w
+        return np.maximum(self._current_map_row_norms2 - along * along, 0.0)
+
+    @cached_property
+    def _current_map_row_norms2(self):
+        return np.sum(self._current_map**2, axis=1)
 
     def _unit_rotating_currents(self, axis):
         """(a, b): the currents per unit M of the rotating dipole's cos and sin parts, i(t) = M (a cos + b sin)."""

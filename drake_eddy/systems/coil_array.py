@@ -5,7 +5,7 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_eddy.physics.checks import check_positive, check_positives
 from drake_eddy.physics.coils import Omnimagnet
-from drake_eddy.signals import AXIS, COMMAND_SIZE, FREQ, STRENGTH, coil_rows, make_health
+from drake_eddy.signals import AXIS, COMMAND_SIZE, FREQ, STRENGTH, active_rows, coil_rows, make_health
 
 NOISE_STREAM = 0xC011
 """The first entry of the current noise's generator seed (keeps it apart from the other seeded draws)."""
@@ -22,13 +22,10 @@ def realisable_dipoles(commands, coils, m_max, max_freq_hz=np.inf):
     """
     commands = coil_rows(commands, len(coils))
     out = np.zeros_like(commands)
-    for k, (command, coil) in enumerate(zip(commands, coils)):
-        m, axis, freq = command[STRENGTH], command[AXIS], command[FREQ]
-        norm = np.linalg.norm(axis)
-        if not (np.all(np.isfinite(command)) and m > 0 and norm > 0 and 0 <= freq <= max_freq_hz):
-            continue
-        axis = axis / norm
-        m = min(m, m_max, float(coil.max_rotating_dipole_strength(axis, freq)))
+    for k in np.flatnonzero(active_rows(commands) & (commands[:, FREQ] <= max_freq_hz)):
+        m, axis, freq = commands[k, STRENGTH], commands[k, AXIS], commands[k, FREQ]
+        axis = axis / np.sqrt(axis @ axis)
+        m = min(m, m_max, float(coils[k].max_rotating_dipole_strength(axis, freq)))
         out[k] = [m, *axis, freq]
     return out
 

@@ -54,6 +54,7 @@ def kalman_update(P, innovation, H, R):
 
 _DIAGONAL = np.arange(3)
 _T_CAPTURE = MarkerMeasurement.index("t_capture")
+_X, _P, _T_FUSED = slice(0, 6), slice(6, 42), 42  # the posterior state: PlanarState, covariance, time
 # flat indices in the 6x6 covariance of coordinate i's block entries (pose i, rate i + 3)
 _PP, _PV, _VP, _VV = ([6 * a + b for a, b in zip(rows, cols)] for rows, cols in
                       (((0, 1, 2), (0, 1, 2)), ((0, 1, 2), (3, 4, 5)), ((3, 4, 5), (0, 1, 2)), ((3, 4, 5), (3, 4, 5))))
@@ -153,10 +154,10 @@ class PoseSmoother(LeafSystem):
         self._max_acceleration = [float(max_acceleration), float(max_acceleration), float(max_yaw_acceleration)]
         self._gate, self._reacquire_after = float(gate), float(reacquire_after)
         self._measurement = self.DeclareVectorInputPort("measurement", MEASUREMENT_SIZE)
-        self._estimate = self.DeclareDiscreteState(STATE_SIZE)
-        self._covariance = self.DeclareDiscreteState(np.eye(STATE_SIZE).reshape(-1))
-        # the capture time of the last fused frame: the time of the posterior (-inf: none yet)
-        self._time = self.DeclareDiscreteState(np.array([-np.inf]))
+        # One state group (read and written once per update): [x (6), P (36, row-major), the capture time of
+        # the last fused frame, the time of the posterior (-inf: none yet)]
+        self._posterior = self.DeclareDiscreteState(np.concatenate([np.zeros(STATE_SIZE),
+                                                                    np.eye(STATE_SIZE).reshape(-1), [-np.inf]]))
         self.DeclareVectorOutputPort("estimated_state", STATE_SIZE, self._calc_estimate,
                                      prerequisites_of_calc={self.time_ticket(), self.xd_ticket()})
         self.DeclareVectorOutputPort("staleness", 1, self._calc_staleness,
@@ -166,19 +167,20 @@ class PoseSmoother(LeafSystem):
     def posterior(self, context):
         """(x (6,) PlanarState, P (6, 6), t [s]): the filter's estimate and covariance at the capture
         time t of the last fused frame (t = -inf before the first)."""
-        x = context.get_discrete_state(self._estimate).get_value().copy()
-        P = context.get_discrete_state(self._covariance).get_value().reshape(STATE_SIZE, STATE_SIZE).copy()
-        return x, P, float(context.get_discrete_state(self._time).get_value()[0])
+        posterior = context.get_discrete_state(self._posterior).get_value()
+        return (posterior[_X].copy(), posterior[_P].reshape(STATE_SIZE, STATE_SIZE).copy(),
+                float(posterior[_T_FUSED]))
 
     def _update(self, context, discrete_state):
         # Python floats per coordinate (the blocks' closed forms): 3-vectors in numpy cost more in calls.
         measurement = self._measurement.Eval(context)
-        t_fused = context.get_discrete_state(self._time).get_value()[0]
+        posterior = context.get_discrete_state(self._posterior).get_value()
+        t_fused = posterior[_T_FUSED]
         t_capture = measurement[_T_CAPTURE]
         if not t_capture > t_fused or not measurement_valid(measurement):
             return  # nothing new: the posterior stays where it is
-        x = context.get_discrete_state(self._estimate).get_value().tolist()
-        P = context.get_discrete_state(self._covariance).get_value().tolist()
+        posterior = posterior.tolist()
+        x, P = posterior[_X], posterior[_P]
         blocks = [[P[_PP[i]], P[_PV[i]], P[_VV[i]]] for i in range(3)]  # independent_blocks, per coordinate
         R_WM = measurement_rotation(measurement)
         p_WBo = measurement[MEASUREMENT_POSITION] + R_WM @ self._p_MBo
@@ -211,9 +213,7 @@ class PoseSmoother(LeafSystem):
         for i in range(3):
             P[_PP[i]], P[_PV[i]], P[_VV[i]] = blocks[i]
             P[_VP[i]] = P[_PV[i]]
-        discrete_state.get_mutable_vector(self._estimate).set_value(x)
-        discrete_state.get_mutable_vector(self._covariance).set_value(P)
-        discrete_state.get_mutable_vector(self._time).set_value([t_capture])
+        discrete_state.get_mutable_vector(self._posterior).set_value(x + P + [float(t_capture)])
 
     def _within_gate(self, innovation, blocks):
         distance = sum(innovation[i] ** 2 / (blocks[i][0] + self._r[i]) for i in range(3))  # S is diagonal
@@ -221,11 +221,12 @@ class PoseSmoother(LeafSystem):
 
     def _calc_estimate(self, context, output):
         # The posterior, predicted from its capture time to the current time (constant velocity).
-        x, _, t_fused = self.posterior(context)
-        if np.isfinite(t_fused):
+        posterior = context.get_discrete_state(self._posterior).get_value()
+        x, t_fused = posterior[_X].copy(), posterior[_T_FUSED]
+        if math.isfinite(t_fused):
             x[PLANAR_POSE] += x[PLANAR_VELOCITY] * max(context.get_time() - t_fused, 0.0)
         output.SetFromVector(x)
 
     def _calc_staleness(self, context, output):
-        t_fused = context.get_discrete_state(self._time).get_value()[0]
-        output.SetFromVector([context.get_time() - t_fused if np.isfinite(t_fused) else NEVER])
+        t_fused = context.get_discrete_state(self._posterior).get_value()[_T_FUSED]
+        output.SetFromVector([context.get_time() - t_fused if math.isfinite(t_fused) else NEVER])

@@ -42,6 +42,19 @@ def test_max_rotating_strength_is_where_a_coil_reaches_its_limit(seed):
     assert np.abs(coil.rotating_currents(t, 1.01 * m_max, axis, 10.0)).max() > 5.0
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_mean_square_currents_are_the_time_average_over_a_rotation(seed):
+    """rotating_mean_square_currents (closed form |g_k|^2 - (g_k . w)^2) against the squared currents
+    averaged over one period of the sampled rotation, for one axis and a batch of axes."""
+    rng = np.random.default_rng(seed)
+    coil = random_coil(rng)
+    axes = rng.normal(size=(4, 3))
+    t = np.arange(1000) / 1000 * 0.1  # one period at 10 Hz, uniformly (the average of a sinusoid^2 is exact)
+    sampled = np.array([np.mean(coil.rotating_currents(t, 30.0, axis, 10.0) ** 2, axis=0) for axis in axes])
+    np.testing.assert_allclose(coil.rotating_mean_square_currents(axes, 30.0), sampled, rtol=1e-10)
+    np.testing.assert_allclose(coil.rotating_mean_square_currents(axes[0], 30.0), sampled[0], rtol=1e-10)
+
+
 def test_rotating_currents_realise_the_rotating_dipole():
     coil = random_coil(np.random.default_rng(5))
     t = np.linspace(0, 0.2, 50)
