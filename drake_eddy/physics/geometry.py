@@ -129,12 +129,21 @@ def _floats(v):
     return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
 
 
+def _product(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def _normalised(q, sign=1.0):
+    scale = sign / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return np.array([scale * q[0], scale * q[1], scale * q[2], scale * q[3]])
+
+
 def quaternion_multiply(a, b):
     """The Hamilton product a * b (4,) of quaternions [w, x, y, z]: the rotation R_a R_b."""
-    aw, ax, ay, az = _floats(a)
-    bw, bx, by, bz = _floats(b)
-    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+    return np.array(_product(_floats(a), _floats(b)))
 
 
 def quaternion_of_rotation_vector(r):
@@ -160,13 +169,10 @@ def quaternion_interpolate(q0, q1, s):
     sine = math.sqrt(dx * dx + dy * dy + dz * dz)  # sin of half the angle
     half = math.atan2(sine, dw)
     k = math.sin(s * half) / sine if sine > 1e-12 else s
-    e = (math.cos(s * half), k * dx, k * dy, k * dz)
-    q = quaternion_multiply(e, (w0, x0, y0, z0))
-    return q / math.sqrt(float(q @ q))
+    return _normalised(_product((math.cos(s * half), k * dx, k * dy, k * dz), (w0, x0, y0, z0)))
 
 
 def canonical_quaternion(q):
     """``q`` (4,) [w, x, y, z] normalised, with w >= 0 (the sign ``quaternion_of_matrix`` returns)."""
-    q = np.asarray(q, dtype=float)
-    q = q / math.sqrt(float(q @ q))
-    return q if q[0] >= 0 else -q
+    q = _floats(q)
+    return _normalised(q, 1.0 if q[0] >= 0 else -1.0)

@@ -1,5 +1,7 @@
 """MarkerSensor: an ideal overhead marker sensor (true marker pose plus seeded noise and dropouts)."""
 
+import math
+
 import numpy as np
 from pydrake.common.cpp_param import List
 from pydrake.common.value import Value
@@ -78,6 +80,7 @@ class MarkerSensor(LeafSystem):
         self._jitter = float(stamp_jitter_s)
         self._blackouts = [(float(start), float(start) + float(duration)) for start, duration in blackouts]
         self._rotation_axes = np.array([0.0, 0.0, 1.0]) if planar else np.ones(3)
+        self._axes = self._rotation_axes.tolist()
         self._poses = self.DeclareAbstractInputPort("body_poses", Value[List[RigidTransform]]())
         self._state = self.DeclareDiscreteState(invalid_measurement())
         self.DeclareStateOutputPort("measurement", self._state)
@@ -92,19 +95,19 @@ class MarkerSensor(LeafSystem):
             self.DeclarePeriodicDiscreteUpdateEvent(self._step, 0.0, self._sample_step)
 
     def _marker_pose(self, context):
-        """(p_WM (3,), q_WM (4,) unit quaternion [w, x, y, z]) now; with a plant step, interpolated to the
-        current time."""
+        """(p_WM [x, y, z], q_WM unit quaternion [w, x, y, z]) now, as lists of floats (a few numbers, where
+        numpy's per-call cost exceeds the arithmetic); with a plant step, interpolated to the current time."""
         X_WM = self._poses.Eval(context)[self._body_index].multiply(self._X_BM)
-        p, q = X_WM.translation(), X_WM.rotation().ToQuaternion().wxyz()
+        p, q = X_WM.translation().tolist(), X_WM.rotation().ToQuaternion().wxyz().tolist()
         if self._step is None:
             return p, q
-        memory = context.get_discrete_state(self._at_step).get_value()
+        memory = context.get_discrete_state(self._at_step).get_value().tolist()
         t_m = memory[0]
-        if not np.isfinite(t_m):
+        if not math.isfinite(t_m):
             return p, q
         s = min(max((context.get_time() - t_m) / self._step, 0.0), 1.0)
-        p_m = memory[1:4]
-        return p_m + s * (p - p_m), quaternion_interpolate(memory[4:], q, s)
+        p = [p_m + s * (p_h - p_m) for p_m, p_h in zip(memory[1:4], p)]
+        return p, quaternion_interpolate(memory[4:], q, s).tolist()
 
     def _sample_step(self, context, discrete_state):
         X_WM = self._poses.Eval(context)[self._body_index].multiply(self._X_BM)
@@ -134,11 +137,11 @@ class MarkerSensor(LeafSystem):
         if self._truth is None:
             p_WM, q_WM = self._marker_pose(context)
         if rng is not None:
-            rotation, position = rng.standard_normal(3), rng.standard_normal(3)
+            rotation, position = rng.standard_normal(3).tolist(), rng.standard_normal(3).tolist()
             if self._sigma_r > 0:  # R_WM composed with exp([r]x), r in the world frame
-                noise = quaternion_of_rotation_vector(self._sigma_r * self._rotation_axes * rotation)
+                noise = quaternion_of_rotation_vector([self._sigma_r * a * r for a, r in zip(self._axes, rotation)])
                 q_WM = quaternion_multiply(noise, q_WM)
-            p_WM = p_WM + self._sigma_p * position
+            p_WM = [p + self._sigma_p * n for p, n in zip(p_WM, position)]
         stamp = t
         if self._jitter > 0:
             draw = np.random.default_rng([JITTER_STREAM, self._seed, frame]).standard_normal()
