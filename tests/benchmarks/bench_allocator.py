@@ -5,9 +5,10 @@ allocation; and the simulated Block U's wall time.
 Reports median solve times (per problem the best of a few runs, each method in its own loop), their
 ratio and the residuals side by side; results also go to out/bench/allocator.json,
 out/bench/multi_coil.json and out/bench/block_u.json. Targets: one coil (issue 17): <= 1 ms median for
-4 coils, >= 50x faster than SLSQP at equal or better residual; several coils (issue 15): median solve
-<= 5 ms for 4 coils, largest pure planar force met within 1% >= 1.3x the one-coil allocation's on
-average and never smaller; Block U (72 min) under 3 min wall.
+4 coils, >= 50x faster than SLSQP at equal or better residual, within 1% of a dense global search
+(the in-loop median is bench_performance.py's); several coils (issue 15): median solve <= 5 ms for 4
+coils, largest pure planar force met within 1% >= 1.3x the one-coil allocation's on average and never
+smaller; Block U (72 min) under 3 min wall.
 """
 
 import json
@@ -19,7 +20,7 @@ from scipy.optimize import minimize
 
 from drake_eddy.control import allocation
 from drake_eddy.control.allocation import PLANAR_WEIGHTS, allocate, allocate_multi, allocation_starts
-from drake_eddy.physics.wrench_model import continuous_wrench
+from drake_eddy.physics.wrench_model import canonical_values, continuous_wrench, continuous_wrench_from_canonical
 
 COILS = np.array([[0.1, 0.1, -0.15], [-0.1, 0.1, -0.15], [-0.1, -0.1, -0.15], [0.1, -0.1, -0.15]])
 R, SIGMA, F, M_MAX = 0.02, 5.8e7, 10.0, 40.0
@@ -56,6 +57,21 @@ def slsqp(p, w_des):
     return best
 
 
+def dense_search(p, w_des, count=20000):
+    """The global reference: every coil, ``count`` axes (a Fibonacci sphere), the exact best M^2 in
+    [0, m_max^2] for each (least squares in s = M^2, clipped); the lowest weighted squared residual."""
+    axes = allocation.fibonacci_sphere(count)
+    best = np.inf
+    for coil in COILS:
+        offset = p - coil
+        rho = np.linalg.norm(offset)
+        g = continuous_wrench_from_canonical(np.broadcast_to(offset / rho, axes.shape), axes,
+                                             canonical_values(rho, 1.0, F, R, SIGMA))
+        s = np.clip(np.sum(g * WEIGHTS * w_des, 1) / np.maximum(np.sum(g * WEIGHTS * g, 1), 1e-300), 0, M_MAX**2)
+        best = min(best, np.min(np.sum(WEIGHTS * (w_des - s[:, None] * g) ** 2, 1)))
+    return best
+
+
 def best_times(solvers, cases, rounds):
     """Per solver: (per-case results, per-case best wall time). Each round runs every solver over all
     cases in its own loop (so none runs with another's data in the caches), and the rounds alternate
@@ -89,11 +105,18 @@ def test_allocator_against_slsqp():
         "slsqp_relative_residual_median": float(np.median(theirs_r / scales)),
         "fraction_newton_equal_or_better": float(np.mean(ours_r <= theirs_r * (1 + 1e-6) + 1e-12 * scales)),
     }
+    # Optimality against a dense global search (every coil, 20000 axes each, the exact best M^2 per axis):
+    # within 1% of its residual (or both below 1e-12 of the request: a feasible request met).
+    dense = np.array([dense_search(p, w_des) for p, w_des in cases])
+    within = ours_r <= 1.01 * dense + 1e-12 * scales
+    result["fraction_within_1pct_of_dense_search"] = float(np.mean(within))
+    result["worst_residual_over_dense"] = float(np.max((ours_r - 1e-12 * scales) / np.maximum(dense, 1e-300)))
     print("\nallocator benchmark (4 coils, planar weights, 100 problems, half feasible):")
     for key, value in result.items():
         print(f"  {key:<36s} {value:.4g}")
     print(f"  target: median <= 1 ms ({result['newton_median_s'] * 1e3:.3f} ms), >= 50x SLSQP "
-          f"({result['speedup_median']:.0f}x)")
+          f"({result['speedup_median']:.0f}x), within 1% of a dense global search "
+          f"({result['fraction_within_1pct_of_dense_search']:.0%} of the problems)")
     out = Path("out/bench")
     out.mkdir(parents=True, exist_ok=True)
     (out / "allocator.json").write_text(json.dumps(result, indent=2))
