@@ -315,7 +315,8 @@ def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, w
     n, c = _unit_canonical(p_W - coils[usable], radius, conductivity, freqs, canonical)  # c: (F, N)
     problem = _Problem(n, c, w_des, weights, m_max)  # subproblems (F, N)
     num_usable = len(usable)
-    starts = _starts(problem.take(ref * num_usable + np.arange(num_usable)))
+    one_frequency = len(freqs) == 1  # (then the reference's subproblems are the whole problem)
+    starts = _starts(problem if one_frequency else problem.take(ref * num_usable + np.arange(num_usable)))
     if starts is None:  # no coil can push towards w_des: switch off
         return _off(nothing, float(freqs[ref]))
     coil_of, _, w0 = starts
@@ -324,11 +325,15 @@ def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, w
         first = np.argsort(coil_of != preferred[0], kind="stable")
         coil_of, w0 = coil_of[first], w0[first]
     # Every start at every candidate frequency (the reference first, so that ties keep it).
-    order = np.concatenate([[ref], np.delete(np.arange(len(freqs)), ref)])
-    index = (order[:, None] * num_usable + coil_of[None, :]).reshape(-1)
+    if one_frequency:
+        index, starts_w = coil_of, w0
+    else:
+        order = np.concatenate([[ref], np.delete(np.arange(len(freqs)), ref)])
+        index = (order[:, None] * num_usable + coil_of[None, :]).reshape(-1)
+        starts_w = np.tile(w0, (len(order), 1))
     sub = problem.take(index)
-    s, w, cost, iterations = _kernels.newton(sub.g0, sub.linear, sub.e, sub.n, sub.d,
-                                             np.tile(w0, (len(order), 1)), max_iterations, tolerance)
+    s, w, cost, iterations = _kernels.newton(sub.g0, sub.linear, sub.e, sub.n, sub.d, starts_w, max_iterations,
+                                             tolerance)
     best = int(np.argmin(cost))
     if len(preferred):
         mine = np.flatnonzero(index % num_usable == preferred[0])

@@ -388,6 +388,9 @@ def continuous_wrench_from_canonical(n, axis, c, f_theta_correction=False):
     """
     n = np.asarray(n, dtype=float)
     w = np.asarray(axis, dtype=float)
+    values = (c.f_rho_0, c.f_rho_90, c.f_phi_90, c.tau_rho_0, c.tau_theta_90)
+    if n.shape == (3,) == w.shape and all(np.ndim(v) == 0 for v in values):
+        return _continuous_wrench_one(n.tolist(), w.tolist(), [float(v) for v in values], f_theta_correction)
     cos_t = (w[..., 0] * n[..., 0] + w[..., 1] * n[..., 1] + w[..., 2] * n[..., 2])[..., None]
     f0, f90 = np.asarray(c.f_rho_0)[..., None], np.asarray(c.f_rho_90)[..., None]
     t0, t90 = np.asarray(c.tau_rho_0)[..., None], np.asarray(c.tau_theta_90)[..., None]
@@ -400,6 +403,20 @@ def continuous_wrench_from_canonical(n, axis, c, f_theta_correction=False):
         # f_theta i_theta = -((f_rho_90 - f_rho_0)/6) sin(2 theta) i_theta = -((f90 - f0)/3) cos (cos n - w)
         out[..., 3:] -= (f90 - f0) / 3.0 * cos_t * (cos_t * n - w)
     return out
+
+
+def _continuous_wrench_one(n, w, c, f_theta_correction):
+    """``continuous_wrench_from_canonical`` of one direction and axis (lists of floats), the same operations
+    in Python floats (a single wrench costs numpy more in calls than in arithmetic)."""
+    f0, f90, f_phi, t0, t90 = c  # f_rho_0, f_rho_90, f_phi_90, tau_rho_0, tau_theta_90
+    cos_t = w[0] * n[0] + w[1] * n[1] + w[2] * n[2]
+    f_rho = 0.5 * (f0 - f90) * (2.0 * cos_t * cos_t - 1.0) + 0.5 * (f0 + f90)
+    cross = (w[1] * n[2] - w[2] * n[1], w[2] * n[0] - w[0] * n[2], w[0] * n[1] - w[1] * n[0])
+    torque = [(t0 + t90) * cos_t * n[i] - t90 * w[i] for i in range(3)]
+    force = [f_rho * n[i] + f_phi * cross[i] for i in range(3)]
+    if f_theta_correction:
+        force = [force[i] - (f90 - f0) / 3.0 * cos_t * (cos_t * n[i] - w[i]) for i in range(3)]
+    return np.array(torque + force)
 
 
 def continuous_wrench(p, axis, dipole_strength, freq_hz, radius, conductivity, canonical=None,
