@@ -106,6 +106,27 @@ def test_square_copper_tracks_with_bounded_error(square_runs):
     assert tracking["coil_switches_per_minute"] < 3  # 130 per minute without hysteresis
 
 
+# SquareCopper's first 320 s on seed 0 before the performance work of issue 17 (main at 0196eca: its
+# BuildExperiment run 320 s, analysis.summarize of the logs); and how far seeds 1, 2 and 3 (other draws of the
+# same sensor noise, 0.2 mm and 2 mrad per frame) moved these errors from seed 0's there: the largest change
+# the noise alone makes.
+REFERENCE_TRACKING = {"position_error_mean_m": 1.0809927736113643e-04, "position_error_max_m": 7.619600244434423e-04,
+                      "heading_error_mean_rad": 6.558110491759219e-04}
+NOISE_SPREAD = {"position_error_mean_m": 5.54e-06, "position_error_max_m": 5.07e-05,
+                "heading_error_mean_rad": 4.77e-05}
+
+
+def test_tracking_errors_on_a_fixed_seed_unchanged_beyond_the_sensor_noise(square_runs):
+    """Issue 17: making the loop faster must not change what it computes. On seed 0 the tracking errors
+    must stay within the spread that a different draw of the sensor noise causes (NOISE_SPREAD) of the
+    errors measured before the work (REFERENCE_TRACKING); the faster loop in fact reproduces them to about
+    1e-12 relative (its poses to 1e-15 m), so a larger change means a model changed."""
+    tracking = square_runs["continuous"]["tracking"]
+    for key, reference in REFERENCE_TRACKING.items():
+        print(f"\n{key}: {tracking[key]:.9e} (reference {reference:.9e}, noise spread {NOISE_SPREAD[key]:.2e})")
+        assert abs(tracking[key] - reference) <= NOISE_SPREAD[key]
+
+
 def test_baseline_tracks_worse_than_the_continuous_method(square_runs):
     """The canonical baseline holds the heading worse (0.221 deg against 0.038 deg mean over these 320 s).
     In position it is not worse with the issue-15 controller (0.086 mm against 0.108 mm here): its three
