@@ -20,6 +20,7 @@ import contextlib
 import importlib
 import inspect
 import json
+import os
 import pkgutil
 import threading
 import time
@@ -87,11 +88,13 @@ def leaf_system_classes():
 
 
 @contextlib.contextmanager
-def profile_callbacks(classes=None, clock=time.perf_counter):
+def profile_callbacks(classes=None, cpu=False):
     """Times every private method of ``classes`` (by default every LeafSystem of drake_eddy.systems: the
     callbacks Drake calls and their helpers) while active: yields ``calls``, a dict "Class.method" -> list
     of (context time [s] or None, exclusive duration [s]: without the timed methods it called, directly or
-    through an Eval). Systems must be built inside the block (Drake keeps the bound methods it was given)."""
+    through an Eval), in wall time, or with ``cpu`` in this thread's CPU time (what the machine's other
+    load does not add). Systems must be built inside the block (Drake keeps the bound methods it was given)."""
+    clock = time.thread_time if cpu else time.perf_counter
     calls = defaultdict(list)
     children = []  # per active call: the time spent in timed calls below it
     originals = []
@@ -251,43 +254,54 @@ ADAPTIVE = ("controller: {period: 0.2, allocator: continuous, radius: 0.02, cond
             "adaptive: {method: gauss_newton, loss: acceleration, window: 25, estimate_conductivity: false}}")
 
 
-def test_rig_loop_compute_per_camera_frame():
-    """The control stack of the rig with a camera (ArucoEstimator, PoseSmoother, WrenchController,
-    Allocator, AdaptiveEstimator, the operator's gate) in the closed loop on rendered frames: the wall time
-    of all its callbacks in each frame period, p50 and p99 over the frames after the estimator's first
-    step (its windows fill in 18 s)."""
-    duration = 40.0
-    scenario = load_scenario(SQUARE, "SquareCopperCamera", f"duration: {duration}\n{ADAPTIVE}")
-    fps = scenario.sensor.camera.fps
-    classes = [c for c in leaf_system_classes() if c.__name__ in STACK]
-    with profile_callbacks(classes) as calls:
-        closed_loop(scenario, warm=1.0)
+def per_frame(calls, fps, start):
+    """(compute per frame [s] (frames,), per system {name: {frame: [s]}}) of the timed ``calls`` from
+    ``start`` [s] on: every callback at context time t counts for frame floor(t fps)."""
     frames = defaultdict(float)
     parts = defaultdict(lambda: defaultdict(float))
-    steps = [t for t, _ in calls.get("AdaptiveEstimator._step", [])]
-    first_step = min(steps) if steps else 0.0
     for key, samples in calls.items():
         for t, d in samples:
-            if t is not None and t >= max(first_step, 1.0):
+            if t is not None and t >= start:
                 k = int(np.floor(t * fps + 1e-9))
                 frames[k] += d
                 parts[key.split(".")[0]][k] += d
-    per_frame = np.array(list(frames.values()))
-    result = {"frames": len(per_frame), "p50_ms": 1e3 * float(np.percentile(per_frame, 50)),
-              "p99_ms": 1e3 * float(np.percentile(per_frame, 99)), "max_ms": 1e3 * float(per_frame.max()),
-              "per_system_p99_ms": {name: 1e3 * float(np.percentile(list(values.values()), 99))
-                                    for name, values in parts.items()},
-              "per_system_mean_per_frame_ms": {name: 1e3 * float(sum(values.values())) / len(per_frame)
-                                               for name, values in parts.items()}}
-    print(f"\nrig loop, control stack per camera frame (SquareCopperCamera with adaptive estimation, {len(per_frame)} "
-          f"frames): p50 {result['p50_ms']:.2f} ms, p99 {result['p99_ms']:.2f} ms (target <= 10 ms), "
-          f"max {result['max_ms']:.2f} ms")
+    return np.array(list(frames.values())), parts
+
+
+def test_rig_loop_compute_per_camera_frame():
+    """The control stack of the rig with a camera (ArucoEstimator, PoseSmoother, WrenchController,
+    Allocator, AdaptiveEstimator, the operator's gate) in the closed loop on rendered frames: its compute
+    in each frame period (the CPU time of all its callbacks: on a shared machine the wall time adds waits
+    for a core), p50 and p99 over the frames after the estimator's first step (its windows fill in
+    18 s); then the same in wall time, for the record."""
+    duration = 40.0
+    result = {}
+    for cpu in (True, False):
+        scenario = load_scenario(SQUARE, "SquareCopperCamera", f"duration: {duration}\n{ADAPTIVE}")
+        fps = scenario.sensor.camera.fps
+        classes = [c for c in leaf_system_classes() if c.__name__ in STACK]
+        with profile_callbacks(classes, cpu=cpu) as calls:
+            closed_loop(scenario, warm=1.0)
+        steps = [t for t, _ in calls.get("AdaptiveEstimator._step", [])]
+        frames, parts = per_frame(calls, fps, max(min(steps) if steps else 0.0, 1.0))
+        result["cpu" if cpu else "wall"] = {
+            "frames": len(frames), "p50_ms": 1e3 * float(np.percentile(frames, 50)),
+            "p99_ms": 1e3 * float(np.percentile(frames, 99)), "max_ms": 1e3 * float(frames.max()),
+            "per_system_mean_per_frame_ms": {name: 1e3 * float(sum(v.values())) / len(frames)
+                                             for name, v in parts.items()},
+            "per_system_p99_ms": {name: 1e3 * float(np.percentile(list(v.values()), 99))
+                                  for name, v in parts.items()}}
+    cpu, wall = result["cpu"], result["wall"]
+    print(f"\nrig loop, control stack per camera frame (SquareCopperCamera with adaptive estimation, {cpu['frames']} "
+          f"frames): compute (CPU) p50 {cpu['p50_ms']:.2f} ms, p99 {cpu['p99_ms']:.2f} ms (target <= 10 ms), max "
+          f"{cpu['max_ms']:.2f} ms; wall time p50 {wall['p50_ms']:.2f} ms, p99 {wall['p99_ms']:.2f} ms "
+          f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     for name in STACK:
-        if name in parts:
-            print(f"  {name:<20s} mean {result['per_system_mean_per_frame_ms'][name]:6.2f} ms a frame, p99 of the "
-                  f"frames it runs in {result['per_system_p99_ms'][name]:6.2f} ms")
+        if name in cpu["per_system_mean_per_frame_ms"]:
+            print(f"  {name:<20s} CPU mean {cpu['per_system_mean_per_frame_ms'][name]:6.2f} ms a frame, p99 of the "
+                  f"frames it runs in {cpu['per_system_p99_ms'][name]:6.2f} ms")
     save("rig_loop", result)
-    assert len(per_frame) > 0
+    assert cpu["frames"] > 0
 
 
 def watch_rows(path, stop, seen):
@@ -304,34 +318,50 @@ def watch_rows(path, stop, seen):
         time.sleep(0.05)
 
 
+def warm_worker():
+    """Imports and a 1 s closed loop in a Dask worker (pydrake, numba's cached kernels): the one-off costs
+    of a fresh process, paid before the sweep is timed."""
+    closed_loop(load_scenario(SQUARE, "SquareCopper", "duration: 1.0"))
+    return True
+
+
 def test_dask_sweep_two_workers_against_one(tmp_path):
-    """The same six trials (SquareCopper, 300 s, seeds 0-5) on a Dask LocalCluster with one worker, then
-    with two: the wall time of run_sweep (cluster start included), their ratio (target >= 1.8x), and the
-    rows arriving in results.csv as the trials finish (polled every 50 ms)."""
+    """The same four trials (SquareCopper, 200 s, seeds 0-3) on a Dask LocalCluster with one worker and
+    with two, alternated (1, 2, 1, 2: the machine's load drifts), each cluster started and its workers
+    warmed (``warm_worker``) before run_sweep is timed: the ratio of the mean wall times (target >= 1.8x),
+    and the rows arriving in results.csv as the trials finish (polled every 50 ms)."""
+    from dask.distributed import Client, LocalCluster
+
     from drake_eddy.sweep import grid, run_sweep
 
-    trials = grid(SQUARE, ["SquareCopper"], range(6), "duration: 300.0")
-    result = {}
-    for workers in (1, 2):
-        out = tmp_path / f"workers{workers}"
+    trials = grid(SQUARE, ["SquareCopper"], range(4), "duration: 200.0")
+    runs = []
+    for k, workers in enumerate((1, 2, 1, 2)):
+        out = tmp_path / f"run{k}_workers{workers}"
         out.mkdir()
-        stop, seen = threading.Event(), []
-        watcher = threading.Thread(target=watch_rows, args=(out / "results.csv", stop, seen), daemon=True)
-        watcher.start()
-        start = time.perf_counter()
-        rows = run_sweep(trials, out, workers=workers, dask_address="local", progress=False)
-        wall = time.perf_counter() - start
-        stop.set()
-        watcher.join()
-        arrivals = [t - start for t, count in seen if count > 0]
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True) as cluster, \
+                Client(cluster) as client:
+            client.run(warm_worker)
+            stop, seen = threading.Event(), []
+            watcher = threading.Thread(target=watch_rows, args=(out / "results.csv", stop, seen), daemon=True)
+            watcher.start()
+            start = time.perf_counter()
+            rows = run_sweep(trials, out, workers=workers, dask_address=cluster.scheduler_address, progress=False)
+            wall = time.perf_counter() - start
+            stop.set()
+            watcher.join()
         assert all(row["status"] == "ok" for row in rows) and len(rows) == len(trials)
-        result[workers] = {"wall_s": wall, "first_row_after_s": arrivals[0] if arrivals else None,
-                           "row_counts_seen": sorted({count for _, count in seen}),
-                           "trial_wall_s": [float(row["wall_time_s"]) for row in rows]}
-    result["speedup"] = result[1]["wall_s"] / result[2]["wall_s"]
-    print(f"\nsweep of {len(trials)} trials on a Dask LocalCluster: one worker {result[1]['wall_s']:.1f} s, two "
-          f"workers {result[2]['wall_s']:.1f} s: {result['speedup']:.2f}x (target >= 1.8x); with two workers the "
-          f"first row reached the CSV after {result[2]['first_row_after_s']:.1f} s, row counts seen "
-          f"{result[2]['row_counts_seen']}")
-    save("dask_sweep", {str(k): v for k, v in result.items()})
+        arrivals = [t - start for t, count in seen if count > 0]
+        runs.append({"workers": workers, "wall_s": wall, "row_arrivals_s": arrivals,
+                     "trial_wall_s": [float(row["wall_time_s"]) for row in rows]})
+    one = float(np.mean([r["wall_s"] for r in runs if r["workers"] == 1]))
+    two = float(np.mean([r["wall_s"] for r in runs if r["workers"] == 2]))
+    result = {"runs": runs, "one_worker_mean_s": one, "two_workers_mean_s": two, "speedup": one / two}
+    last = runs[-1]
+    walls = {n: ", ".join(f"{r['wall_s']:.1f}" for r in runs if r["workers"] == n) for n in (1, 2)}
+    arrivals = ", ".join(f"{t:.1f}" for t in last["row_arrivals_s"])
+    print(f"\nsweep of {len(trials)} trials on a Dask LocalCluster (workers warmed): one worker {walls[1]} s, "
+          f"two workers {walls[2]} s: {result['speedup']:.2f}x (target >= 1.8x); rows reached the CSV at "
+          f"{arrivals} s of {last['wall_s']:.1f} s (two workers)")
+    save("dask_sweep", result)
     assert result["speedup"] > 0
