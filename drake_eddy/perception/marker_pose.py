@@ -47,8 +47,8 @@ def to_gray(image):
     array = np.ascontiguousarray(np.asarray(image))
     if array.ndim == 2:
         return array
-    if array.ndim == 3 and array.shape[2] in (3, 4):
-        return cv2.cvtColor(np.ascontiguousarray(array[:, :, :3]), cv2.COLOR_RGB2GRAY)
+    if array.ndim == 3 and array.shape[2] in (3, 4):  # (RGBA2GRAY: the RGB weights, alpha ignored, no copy)
+        return cv2.cvtColor(array, cv2.COLOR_RGB2GRAY if array.shape[2] == 3 else cv2.COLOR_RGBA2GRAY)
     raise ValueError(f"image must be (H, W), (H, W, 3) or (H, W, 4), got shape {array.shape}")
 
 

@@ -137,3 +137,22 @@ def test_calibrate_camera_command(tmp_path, capsys):
     assert cli.main(["calibrate-camera", paths[0], "--square", "0.025", "--out", str(out)]) == 2  # one image
     with pytest.raises(ValueError, match="cannot be opened"):
         load_calibration(tmp_path / "missing.yaml")
+
+
+def test_to_gray_weighs_rgb_as_opencv_and_ignores_alpha():
+    """to_gray of RGBA (the camera's ImageRgba8U) equals OpenCV's RGB2GRAY of its RGB channels, and of
+    RGB and grey arrays what they are; alpha does not matter."""
+    from drake_eddy.perception.marker_pose import to_gray
+
+    rng = np.random.default_rng(0)
+    rgba = rng.integers(0, 256, size=(48, 64, 4), dtype=np.uint8)
+    rgb = np.ascontiguousarray(rgba[:, :, :3])
+    expected = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    np.testing.assert_array_equal(to_gray(rgba), expected)
+    np.testing.assert_array_equal(to_gray(rgb), expected)
+    other_alpha = rgba.copy()
+    other_alpha[:, :, 3] = 255 - other_alpha[:, :, 3]
+    np.testing.assert_array_equal(to_gray(other_alpha), expected)
+    np.testing.assert_array_equal(to_gray(expected), expected)
+    weights = np.array([0.299, 0.587, 0.114])  # ITU-R BT.601, which OpenCV rounds to fixed point
+    assert np.max(np.abs(to_gray(rgba).astype(float) - rgb @ weights)) <= 1.0
