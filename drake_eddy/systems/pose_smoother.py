@@ -5,17 +5,13 @@ import math
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from drake_eddy.control import _filter_kernels
 from drake_eddy.physics.checks import check_positives
 from drake_eddy.signals import (
-    MEASUREMENT_POSITION,
     MEASUREMENT_SIZE,
     PLANAR_POSE,
     PLANAR_VELOCITY,
     STATE_SIZE,
-    YAW,
-    MarkerMeasurement,
-    measurement_rotation,
-    measurement_valid,
 )
 
 NEVER = 1e9  # staleness [s] before the first valid measurement
@@ -52,47 +48,8 @@ def kalman_update(P, innovation, H, R):
     return K @ innovation, 0.5 * (P + P.T)
 
 
-_DIAGONAL = np.arange(3)
-_T_CAPTURE = MarkerMeasurement.index("t_capture")
-_X, _P, _T_FUSED = slice(0, 6), slice(6, 42), 42  # the posterior state: PlanarState, covariance, time
-# flat indices in the 6x6 covariance of coordinate i's block entries (pose i, rate i + 3)
-_PP, _PV, _VP, _VV = ([6 * a + b for a, b in zip(rows, cols)] for rows, cols in
-                      (((0, 1, 2), (0, 1, 2)), ((0, 1, 2), (3, 4, 5)), ((3, 4, 5), (0, 1, 2)), ((3, 4, 5), (3, 4, 5))))
-
-
-def independent_blocks(P):
-    """(P_pp, P_pv, P_vv), each (3,): the 2x2 blocks [[pp, pv], [pv, vv]] per coordinate of a covariance
-    (6, 6) (or its 36 entries) of a state [pose (3), rate (3)] whose coordinates do not couple."""
-    P = np.asarray(P, dtype=float).reshape(6, 6)
-    return P[_DIAGONAL, _DIAGONAL], P[_DIAGONAL, _DIAGONAL + 3], P[_DIAGONAL + 3, _DIAGONAL + 3]
-
-
-def block_matrix(pp, pv, vv):
-    """The covariance (6, 6) of the per-coordinate blocks (``independent_blocks``' inverse)."""
-    P = np.zeros((6, 6))
-    P[_DIAGONAL, _DIAGONAL], P[_DIAGONAL + 3, _DIAGONAL + 3] = pp, vv
-    P[_DIAGONAL, _DIAGONAL + 3] = P[_DIAGONAL + 3, _DIAGONAL] = pv
-    return P
-
-
-def constant_velocity_blocks(pp, pv, vv, dt, spectral_density):
-    """``constant_velocity_prediction`` of P = F P F^T + Q for uncoupled coordinates: each 2x2 block
-    [[pp, pv], [pv, vv]] (arrays (3,)) over ``dt`` [s] with white-acceleration densities (3,)."""
-    q = spectral_density
-    return (pp + dt * pv + dt * (pv + dt * vv) + q * dt**3 / 3, pv + dt * vv + q * dt**2 / 2, vv + q * dt)
-
-
-def kalman_update_blocks(pp, pv, vv, innovation, r):
-    """``kalman_update`` with H = [I 0] and a diagonal R (variances ``r`` (3,)) for uncoupled
-    coordinates, in closed form per 2x2 block: gains K = [pp, pv] / (pp + r), the correction
-    (K_p innovation, K_v innovation) and the posterior blocks in Joseph's form,
-    A P A^T + K r K^T with A = [[1 - K_p, 0], [-K_v, 1]]. Returns ((pose (3,), rate (3,)), (pp, pv, vv))."""
-    s = pp + r
-    kp, kv = pp / s, pv / s
-    keep = 1.0 - kp
-    posterior = (keep * keep * pp + kp * kp * r, keep * (pv - kv * pp) + kp * kv * r,
-                 kv * kv * pp - 2.0 * kv * pv + vv + kv * kv * r)
-    return (kp * innovation, kv * innovation), posterior
+_X, _T_FUSED = slice(0, 6), 42  # the posterior state: [PlanarState (6), covariance (36), time of the posterior]
+_P = slice(6, 42)
 
 
 class PoseSmoother(LeafSystem):
@@ -122,8 +79,8 @@ class PoseSmoother(LeafSystem):
     ``yaw_acceleration_noise`` [rad^2 s^-3]); measurement noise ``position_noise_m`` [m] and
     ``yaw_noise_rad`` [rad]. Looks for a new frame every ``period`` [s]. All these covariances are
     diagonal, so x, y and yaw never couple: the covariance stays three 2x2 blocks (pose, rate) and each
-    step of the matrix filter is done in closed form per block (``constant_velocity_blocks``,
-    ``kalman_update_blocks``; the same numbers as the matrix steps, to rounding). (Re)initialisation: the pose from
+    step of the matrix filter is done in closed form per block, compiled (control._filter_kernels; the same
+    numbers as the matrix steps, to rounding). (Re)initialisation: the pose from
     the frame and the velocity unknown, zero with standard deviations ``max_speed`` [m/s] and
     ``max_yaw_rate`` [rad/s], the largest physical rates, so the next frame fixes the velocity (a
     two-point start) whatever the raft does: a raft already turning fast is locked onto at once. (With
@@ -148,10 +105,10 @@ class PoseSmoother(LeafSystem):
                         max_acceleration=max_acceleration, max_yaw_acceleration=max_yaw_acceleration)
         self._p_MBo = np.asarray(p_MBo, dtype=float).reshape(3)
         self._R = np.diag([position_noise_m**2, position_noise_m**2, yaw_noise_rad**2])
-        self._r = np.diag(self._R).tolist()  # per coordinate (Python floats)
-        self._q = [float(acceleration_noise), float(acceleration_noise), float(yaw_acceleration_noise)]
-        self._initial_rate_variance = [max_speed**2, max_speed**2, max_yaw_rate**2]
-        self._max_acceleration = [float(max_acceleration), float(max_acceleration), float(max_yaw_acceleration)]
+        self._r = np.diag(self._R).copy()  # per coordinate [x, y, yaw]
+        self._q = np.array([acceleration_noise, acceleration_noise, yaw_acceleration_noise], dtype=float)
+        self._initial_rate_variance = np.array([max_speed**2, max_speed**2, max_yaw_rate**2], dtype=float)
+        self._max_acceleration = np.array([max_acceleration, max_acceleration, max_yaw_acceleration], dtype=float)
         self._gate, self._reacquire_after = float(gate), float(reacquire_after)
         self._measurement = self.DeclareVectorInputPort("measurement", MEASUREMENT_SIZE)
         # One state group (read and written once per update): [x (6), P (36, row-major), the capture time of
@@ -172,52 +129,12 @@ class PoseSmoother(LeafSystem):
                 float(posterior[_T_FUSED]))
 
     def _update(self, context, discrete_state):
-        # Python floats per coordinate (the blocks' closed forms): 3-vectors in numpy cost more in calls.
-        measurement = self._measurement.Eval(context)
         posterior = context.get_discrete_state(self._posterior).get_value()
-        t_fused = posterior[_T_FUSED]
-        t_capture = measurement[_T_CAPTURE]
-        if not t_capture > t_fused or not measurement_valid(measurement):
-            return  # nothing new: the posterior stays where it is
-        posterior = posterior.tolist()
-        x, P = posterior[_X], posterior[_P]
-        blocks = [[P[_PP[i]], P[_PV[i]], P[_VV[i]]] for i in range(3)]  # independent_blocks, per coordinate
-        R_WM = measurement_rotation(measurement)
-        p_WBo = measurement[MEASUREMENT_POSITION] + R_WM @ self._p_MBo
-        z = [float(p_WBo[0]), float(p_WBo[1]), math.atan2(R_WM[1, 0], R_WM[0, 0])]  # yaw_of(R_WM)
-        first = not math.isfinite(t_fused)
-        gap = float(t_capture - t_fused)
-        if not first:  # predict to the frame's capture time
-            for i in range(3):
-                x[i] += gap * x[i + 3]
-                blocks[i] = constant_velocity_blocks(*blocks[i], gap, self._q[i])
-        innovation = [z[i] - x[i] for i in range(3)]
-        innovation[2] = (innovation[2] + math.pi) % (2.0 * math.pi) - math.pi  # wrap_angle: the short way round
-        if first or gap > self._reacquire_after:  # (re)initialise, x keeping unwrapped yaw
-            yaw = z[2] if first else x[YAW] + innovation[2]
-            x = [z[0], z[1], yaw, 0.0, 0.0, 0.0]  # PlanarState; the rates unknown
-            blocks = [[self._r[i], 0.0, self._initial_rate_variance[i]] for i in range(3)]
-        else:
-            if not self._within_gate(innovation, blocks):
-                for i in range(3):  # unknown_acceleration_covariance, per coordinate
-                    a2 = self._max_acceleration[i] ** 2
-                    pp, pv, vv = blocks[i]
-                    blocks[i] = [pp + a2 * gap**4 / 4, pv + a2 * gap**3 / 2, vv + a2 * gap**2]
-                if not self._within_gate(innovation, blocks):
-                    return  # an outlier, skipped
-            for i in range(3):
-                (pose, rate), blocks[i] = kalman_update_blocks(*blocks[i], innovation[i], self._r[i])
-                x[i] += pose
-                x[i + 3] += rate
-        P = [0.0] * (STATE_SIZE * STATE_SIZE)  # block_matrix
-        for i in range(3):
-            P[_PP[i]], P[_PV[i]], P[_VV[i]] = blocks[i]
-            P[_VP[i]] = P[_PV[i]]
-        discrete_state.get_mutable_vector(self._posterior).set_value(x + P + [float(t_capture)])
-
-    def _within_gate(self, innovation, blocks):
-        distance = sum(innovation[i] ** 2 / (blocks[i][0] + self._r[i]) for i in range(3))  # S is diagonal
-        return distance <= self._gate
+        out = np.empty(len(posterior))
+        if _filter_kernels.planar_filter_step(self._measurement.Eval(context), posterior, self._p_MBo, self._q,
+                                              self._r, self._initial_rate_variance, self._max_acceleration,
+                                              self._gate, self._reacquire_after, out):
+            discrete_state.get_mutable_vector(self._posterior).set_value(out)
 
     def _calc_estimate(self, context, output):
         # The posterior, predicted from its capture time to the current time (constant velocity).
