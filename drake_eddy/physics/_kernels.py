@@ -148,3 +148,74 @@ def truth_wrench(p, axes, m, f, phases, radius, conductivity, spin, out):
             for j in range(3):
                 force += moment[j] * g[i, j].conjugate()
             out[3 + i] += weight * force.real
+
+
+# --- The ideal marker sensor's frame, and the quaternion arithmetic it needs (the compiled twins of
+# geometry.quaternion_multiply, quaternion_of_rotation_vector, quaternion_interpolate and
+# canonical_quaternion, which stay pure Python for the layers that must not load numba) ---
+
+@njit(cache=True)
+def quaternion_product(aw, ax, ay, az, bw, bx, by, bz):
+    """The Hamilton product a * b (the rotation R_a R_b) as a tuple (w, x, y, z)."""
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+@njit(cache=True)
+def quaternion_exp(x, y, z):
+    """The unit quaternion of exp([r]x), r = (x, y, z) [rad]."""
+    angle = math.sqrt(x * x + y * y + z * z)
+    k = math.sin(0.5 * angle) / angle if angle > 1e-8 else 0.5 - angle * angle / 48.0
+    return math.cos(0.5 * angle), k * x, k * y, k * z
+
+
+@njit(cache=True)
+def quaternion_normalised(w, x, y, z, sign):
+    scale = sign / math.sqrt(w * w + x * x + y * y + z * z)
+    return scale * w, scale * x, scale * y, scale * z
+
+
+@njit(cache=True)
+def quaternion_slerp(w0, x0, y0, z0, w1, x1, y1, z1, s):
+    """The unit quaternion of exp(s log(R_1 R_0^T)) R_0 (the shortest way; either sign of either input)."""
+    # d = q1 * conj(q0), the rotation R_1 R_0^T, on the branch w >= 0 (the log's angle in [0, pi])
+    dw = w1 * w0 + x1 * x0 + y1 * y0 + z1 * z0
+    dx = -w1 * x0 + x1 * w0 - y1 * z0 + z1 * y0
+    dy = -w1 * y0 + x1 * z0 + y1 * w0 - z1 * x0
+    dz = -w1 * z0 - x1 * y0 + y1 * x0 + z1 * w0
+    if dw < 0.0:
+        dw, dx, dy, dz = -dw, -dx, -dy, -dz
+    sine = math.sqrt(dx * dx + dy * dy + dz * dz)  # sin of half the angle
+    half = math.atan2(sine, dw)
+    k = math.sin(s * half) / sine if sine > 1e-12 else s
+    pw, px, py, pz = quaternion_product(math.cos(s * half), k * dx, k * dy, k * dz, w0, x0, y0, z0)
+    return quaternion_normalised(pw, px, py, pz, 1.0)
+
+
+@njit(cache=True)
+def marker_frame(p, q, memory, t, step, draws, sigma_p, sigma_r, axes, truth, measured):
+    """The ideal marker sensor's frame at time ``t`` (systems.marker_sensor.MarkerSensor): the pose p (3,)
+    [m], q (4,) of the plant's held state, interpolated with the discrete plant's ``step`` [s] (> 0) from
+    ``memory`` [t_m, p (3), q (4)], the pose at its last step t_m (-inf: none; ``step`` 0: no
+    interpolation): p_m + s (p - p_m) and the geodesic exp(s log(R R_m^T)) R_m, s = (t - t_m) / step in
+    [0, 1]. Into ``truth`` (7,) [p, q]; into ``measured`` (7,) the same with the frame's noise when
+    ``draws`` (6,) are given (empty: none): R composed with exp([sigma_r axes * draws[:3]]x) (world
+    frame), p + sigma_p draws[3:]. Quaternions normalised with w >= 0."""
+    px, py, pz = p[0], p[1], p[2]
+    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+    if step > 0.0 and math.isfinite(memory[0]):
+        s = min(max((t - memory[0]) / step, 0.0), 1.0)
+        px, py, pz = (memory[1] + s * (px - memory[1]), memory[2] + s * (py - memory[2]),
+                      memory[3] + s * (pz - memory[3]))
+        qw, qx, qy, qz = quaternion_slerp(memory[4], memory[5], memory[6], memory[7], qw, qx, qy, qz, s)
+    tw, tx, ty, tz = quaternion_normalised(qw, qx, qy, qz, 1.0 if qw >= 0.0 else -1.0)
+    truth[0], truth[1], truth[2], truth[3], truth[4], truth[5], truth[6] = px, py, pz, tw, tx, ty, tz
+    if draws.shape[0] == 6:
+        if sigma_r > 0.0:
+            nw, nx, ny, nz = quaternion_exp(sigma_r * axes[0] * draws[0], sigma_r * axes[1] * draws[1],
+                                            sigma_r * axes[2] * draws[2])
+            qw, qx, qy, qz = quaternion_product(nw, nx, ny, nz, qw, qx, qy, qz)
+        px, py, pz = px + sigma_p * draws[3], py + sigma_p * draws[4], pz + sigma_p * draws[5]
+    mw, mx, my, mz = quaternion_normalised(qw, qx, qy, qz, 1.0 if qw >= 0.0 else -1.0)
+    measured[0], measured[1], measured[2], measured[3], measured[4], measured[5], measured[6] = (px, py, pz, mw, mx,
+                                                                                                 my, mz)

@@ -1,21 +1,15 @@
 """MarkerSensor: an ideal overhead marker sensor (true marker pose plus seeded noise and dropouts)."""
 
-import math
-
 import numpy as np
 from pydrake.common.cpp_param import List
 from pydrake.common.value import Value
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from drake_eddy.physics.geometry import (
-    canonical_quaternion,
-    quaternion_interpolate,
-    quaternion_multiply,
-    quaternion_of_rotation_vector,
-)
+from drake_eddy.physics import _kernels
 from drake_eddy.signals import MarkerMeasurement, invalid_measurement, make_measurement
 
+_NO_DRAWS, _NO_MEMORY = np.zeros(0), np.full(8, -np.inf)
 JITTER_STREAM = 0x5717
 """The first entry of the stamp jitter's generator seed (an ideal sensor's and the camera estimator's)."""
 
@@ -80,7 +74,6 @@ class MarkerSensor(LeafSystem):
         self._jitter = float(stamp_jitter_s)
         self._blackouts = [(float(start), float(start) + float(duration)) for start, duration in blackouts]
         self._rotation_axes = np.array([0.0, 0.0, 1.0]) if planar else np.ones(3)
-        self._axes = self._rotation_axes.tolist()
         self._poses = self.DeclareAbstractInputPort("body_poses", Value[List[RigidTransform]]())
         self._state = self.DeclareDiscreteState(invalid_measurement())
         self.DeclareStateOutputPort("measurement", self._state)
@@ -94,20 +87,17 @@ class MarkerSensor(LeafSystem):
             self._at_step = self.DeclareDiscreteState(np.array([-np.inf, 0, 0, 0, 1, 0, 0, 0]))
             self.DeclarePeriodicDiscreteUpdateEvent(self._step, 0.0, self._sample_step)
 
-    def _marker_pose(self, context):
-        """(p_WM [x, y, z], q_WM unit quaternion [w, x, y, z]) now, as lists of floats (a few numbers, where
-        numpy's per-call cost exceeds the arithmetic); with a plant step, interpolated to the current time."""
+    def _frame(self, context, draws=_NO_DRAWS):
+        """(truth, measured), each (7,) [p_WM (3), q_WM (4)]: the pose at the current time (interpolated
+        from the last plant step with a plant step) and the same with the noise of ``draws`` (6,) [rotation
+        (3), position (3)] standard normals (empty: none). physics._kernels.marker_frame."""
         X_WM = self._poses.Eval(context)[self._body_index].multiply(self._X_BM)
-        p, q = X_WM.translation().tolist(), X_WM.rotation().ToQuaternion().wxyz().tolist()
-        if self._step is None:
-            return p, q
-        memory = context.get_discrete_state(self._at_step).get_value().tolist()
-        t_m = memory[0]
-        if not math.isfinite(t_m):
-            return p, q
-        s = min(max((context.get_time() - t_m) / self._step, 0.0), 1.0)
-        p = [p_m + s * (p_h - p_m) for p_m, p_h in zip(memory[1:4], p)]
-        return p, quaternion_interpolate(memory[4:], q, s).tolist()
+        memory = context.get_discrete_state(self._at_step).get_value() if self._step is not None else _NO_MEMORY
+        truth, measured = np.empty(7), np.empty(7)
+        _kernels.marker_frame(X_WM.translation(), X_WM.rotation().ToQuaternion().wxyz(), memory, context.get_time(),
+                              self._step or 0.0, draws, self._sigma_p, self._sigma_r, self._rotation_axes, truth,
+                              measured)
+        return truth, measured
 
     def _sample_step(self, context, discrete_state):
         X_WM = self._poses.Eval(context)[self._body_index].multiply(self._X_BM)
@@ -125,25 +115,19 @@ class MarkerSensor(LeafSystem):
         rng = np.random.default_rng([self._seed, frame]) if self._random else None
         if rng is not None:
             lost = rng.uniform() < self._dropout or lost
+        if self._truth is not None or not lost:
+            # the rotation draws, then the position draws (one call: the same stream as two of 3)
+            draws = rng.standard_normal(6) if rng is not None and not lost else _NO_DRAWS
+            truth, measured = self._frame(context, draws)
         if self._truth is not None:
-            p_WM, q_WM = self._marker_pose(context)
-            discrete_state.get_mutable_vector(self._truth).set_value(
-                make_measurement(True, t, p_WM, canonical_quaternion(q_WM)))
+            discrete_state.get_mutable_vector(self._truth).set_value(make_measurement(True, t, truth[:3], truth[3:]))
         if lost:
             lost = MarkerMeasurement(context.get_discrete_state(self._state).get_value().copy())
             lost.valid = 0.0
             out.set_value(lost[:])
             return
-        if self._truth is None:
-            p_WM, q_WM = self._marker_pose(context)
-        if rng is not None:
-            rotation, position = rng.standard_normal(3).tolist(), rng.standard_normal(3).tolist()
-            if self._sigma_r > 0:  # R_WM composed with exp([r]x), r in the world frame
-                noise = quaternion_of_rotation_vector([self._sigma_r * a * r for a, r in zip(self._axes, rotation)])
-                q_WM = quaternion_multiply(noise, q_WM)
-            p_WM = [p + self._sigma_p * n for p, n in zip(p_WM, position)]
         stamp = t
         if self._jitter > 0:
             draw = np.random.default_rng([JITTER_STREAM, self._seed, frame]).standard_normal()
             stamp = t + float(np.clip(self._jitter * draw, -0.5 * self._period, 0.5 * self._period))
-        out.set_value(make_measurement(True, stamp, p_WM, canonical_quaternion(q_WM)))
+        out.set_value(make_measurement(True, stamp, measured[:3], measured[3:]))

@@ -88,3 +88,28 @@ def test_quaternion_forms_against_the_matrix_forms_and_drake(r):
     canonical = canonical_quaternion(-2.0 * product)
     assert canonical[0] >= 0 and np.linalg.norm(canonical) == pytest.approx(1.0, abs=1e-15)
     np.testing.assert_allclose(matrix_of_quaternion(canonical), matrix_of_quaternion(product), atol=1e-15)
+
+
+def test_the_marker_sensors_compiled_frame_against_the_quaternion_functions():
+    """physics._kernels.marker_frame (the ideal sensor's interpolation and noise, compiled) against
+    quaternion_interpolate, quaternion_of_rotation_vector, quaternion_multiply and canonical_quaternion."""
+    from drake_eddy.physics import _kernels
+
+    rng = np.random.default_rng(3)
+    axes = np.array([0.0, 0.0, 1.0])
+    for _ in range(50):
+        q_m, q = (quaternion_of_matrix(exp_rotation(rng.normal(size=3))) for _ in range(2))
+        q = -q if rng.uniform() < 0.5 else q  # either sign
+        p_m, p = rng.normal(size=3), rng.normal(size=3)
+        t_m, step, t = 1.0, 0.05, 1.0 + rng.uniform(-0.01, 0.06)
+        draws = rng.normal(size=6)
+        truth, measured = np.empty(7), np.empty(7)
+        _kernels.marker_frame(p, q, np.array([t_m, *p_m, *q_m]), t, step, draws, 2e-4, 2e-3, axes, truth, measured)
+        s = min(max((t - t_m) / step, 0.0), 1.0)
+        q_t = canonical_quaternion(quaternion_interpolate(q_m, q, s))
+        np.testing.assert_allclose(truth, [*(p_m + s * (p - p_m)), *q_t], atol=1e-15)
+        q_n = canonical_quaternion(quaternion_multiply(quaternion_of_rotation_vector(2e-3 * axes * draws[:3]), q_t))
+        np.testing.assert_allclose(measured, [*(truth[:3] + 2e-4 * draws[3:]), *q_n], atol=1e-15)
+        _kernels.marker_frame(p, q, np.full(8, -np.inf), t, step, np.zeros(0), 0.0, 0.0, axes, truth, measured)
+        np.testing.assert_allclose(truth, [*p, *canonical_quaternion(q)], atol=1e-15)  # no step sampled yet
+        np.testing.assert_array_equal(measured, truth)
