@@ -134,7 +134,8 @@ def MakeControlStack(scenario):
         trajectory, config.period, density, config.position_bandwidth, config.yaw_bandwidth, config.damping_ratio,
         drag=drag_coefficients(believed_drag) if config.feed_forward_drag else None,
         integral_bandwidth=config.integral_bandwidth, integral_max_acceleration=config.integral_max_acceleration,
-        integral_band=config.integral_band, max_staleness=config.max_staleness))
+        integral_band=config.integral_band, max_staleness=config.max_staleness,
+        integral_rate_band=config.integral_rate_band))
     allocator = builder.AddNamedSystem("allocator", Allocator(
         coils, rig.freq_hz, rig.m_max, allocation_weights(config), object_z, config.period,
         method=config.allocator, max_staleness=config.max_staleness, offset=0.5 * config.period,

@@ -150,7 +150,10 @@ class ControllerConfig:
     time), "canonical" (the three-mode baseline of Pham et al.) or "multi_coil" (several coils at once,
     each at its own frequency within ``rig.freq_bounds_hz``, at least 1 Hz apart:
     control.allocation.allocate_multi); PD gains from natural frequencies [rad/s] and a damping
-    ratio; ``torque_weight`` [m^-2], the weight of tau_z against f_x, f_y in the allocation (the planar
+    ratio (defaults 0.15 and 0.3 rad/s, the paper's: the pose smoother's bandwidth, about 0.9 rad/s in
+    position with the ideal sensor's 0.2 mm noise and 0.6 rad/s with the camera's 0.5 mm, leaves no
+    phase margin for more; at 0.2 and 0.4 rad/s the camera loop rang at about 0.6 rad/s);
+    ``torque_weight`` [m^-2], the weight of tau_z against f_x, f_y in the allocation (the planar
     rig weights only these three); ``max_staleness`` [s], the pose age beyond which all coils go off.
 
     The tracking law (systems.wrench_controller; the paper's controller is PD with the reference's
@@ -159,11 +162,12 @@ class ControllerConfig:
     reference velocity; ``drag`` (a DragConfig, default null: the scenario's ``drag``, the one the
     simulator applies): the water drag the control stack believes, for the feed-forward and the
     adaptive estimator's drag model (set it to study a raft whose drag is not known exactly);
-    ``integral_bandwidth`` [rad/s] (default 0.1; 0: none; at most min(position_bandwidth,
+    ``integral_bandwidth`` [rad/s] (default 0.05; 0: none; at most min(position_bandwidth,
     yaw_bandwidth)): integral action, the gains placing the closed loop's poles at the PD pair and at
     -integral_bandwidth (wrench_controller.pid_gains), the integral held while the pose is stale or the
     coils are off (by the allocator or the operator), integrating only while the error is within
-    ``integral_band`` ([m, rad], default [2e-3, 0.035]) and contributing at most
+    ``integral_band`` ([m, rad], default [2e-3, 0.035]) and the rate error within ``integral_rate_band``
+    ([m/s, rad/s], default [1e-4, 0.01]: steady tracking, not a raft catching up), and contributing at most
     ``integral_max_acceleration`` ([m/s^2, rad/s^2], default [5e-5, 1e-3], times the believed mass and
     inertia). ``switch_margin`` (default 0.05; null: none): hysteresis in the coil choice of the
     continuous and multi_coil allocators: the last step's coil is kept unless another coil's relative
@@ -177,16 +181,17 @@ class ControllerConfig:
     simulator's object (a known object)."""
     period: float = 0.2
     allocator: str = "continuous"
-    position_bandwidth: float = 0.2
-    yaw_bandwidth: float = 0.4
+    position_bandwidth: float = 0.15
+    yaw_bandwidth: float = 0.3
     damping_ratio: float = 1.0
     torque_weight: float = 100.0
     max_staleness: float = 0.5
     feed_forward_drag: bool = True
     drag: Optional[DragConfig] = None
-    integral_bandwidth: float = 0.1
+    integral_bandwidth: float = 0.05
     integral_max_acceleration: List[float] = field(default_factory=lambda: [5.0e-5, 1.0e-3])
     integral_band: List[float] = field(default_factory=lambda: [2.0e-3, 0.035])
+    integral_rate_band: List[float] = field(default_factory=lambda: [1.0e-4, 0.01])
     switch_margin: Optional[float] = 0.05
     scale_infeasible: bool = True
     choose_frequency: bool = False
@@ -290,7 +295,7 @@ def _validate(scenario, where):
         if not (math.isfinite(c.integral_bandwidth) and 0 <= c.integral_bandwidth <= limit):
             problems.append(f"controller.integral_bandwidth: must be >= 0 and at most "
                             f"min(position_bandwidth, yaw_bandwidth) = {limit:g} rad/s, got {c.integral_bandwidth!r}")
-        for key in ("integral_max_acceleration", "integral_band"):
+        for key in ("integral_max_acceleration", "integral_band", "integral_rate_band"):
             pair = getattr(c, key)
             if len(pair) != 2 or not all(math.isfinite(v) and v >= 0 for v in pair):
                 problems.append(f"controller.{key}: needs [position, yaw], finite and >= 0, got {pair!r}")

@@ -83,8 +83,8 @@ def test_stop_holds_the_coils_off_and_resume_continues_from_the_object(page):
     """SquareCopper: Stop at 30 s, the raft coasts on along the first edge with the coils off; Resume at
     50 s re-times the reference to the object's projection on the edge (not the held reference, now
     behind it, nor the 50 s one), and the square goes on from there, tracked as well as an uninterrupted
-    run over the same stretch of trajectory."""
-    scenario = load_scenario(SQUARE, "SquareCopper", "duration: 140.0")
+    run over the same stretch of trajectory once the controller's transient has passed."""
+    scenario = load_scenario(SQUARE, "SquareCopper", "duration: 170.0")
     experiment = BuildExperiment(scenario, page.meshcat, operator=True)
     simulator = Simulator(experiment.diagram)
     context = simulator.get_mutable_context()
@@ -135,21 +135,22 @@ def test_stop_holds_the_coils_off_and_resume_continues_from_the_object(page):
     estimate, reference = logs["estimated_state"].data().T, logs["reference"].data().T
     error = np.hypot(*(estimate[:, :2] - reference[:, :2]).T)
     assert estimate[t == 100.0][0, 0] - x_object == pytest.approx(speed * 50.0, rel=0.15)  # on along the edge
-    # An uninterrupted run over the same trajectory times (tau from 70 s on, at t = 80-140 s here): from 30 s
-    # after the Resume, three time constants of the controller's slowest pole (its integral's, at
-    # -controller.integral_bandwidth = -0.1 rad/s), which the raft's velocity jump at the Resume excites.
+    # An uninterrupted run over the same trajectory times (tau from 100 s on, at t = 110-170 s here): from
+    # 60 s after the Resume, three time constants of the controller's slowest pole (its integral's, at
+    # -controller.integral_bandwidth = -0.05 rad/s), which the raft's velocity jump at the Resume excites
+    # (its integral_rate_band keeps the catching-up out of the integral, but the PD transient is in it).
     baseline = BuildExperiment(scenario)
     base_simulator = Simulator(baseline.diagram)
-    base_simulator.AdvanceTo(tau + 90.0)
+    base_simulator.AdvanceTo(tau + 120.0)
     base_context = base_simulator.get_context()
     base_t = baseline.loggers["reference"].FindLog(base_context).sample_times()
     base_error = np.hypot(*(baseline.loggers["estimated_state"].FindLog(base_context).data()[:2]
                             - baseline.loggers["reference"].FindLog(base_context).data()[:2]))
-    same = base_t > tau + 30.0 - 1e-9
-    late = t > 80.0 - 1e-9
+    same = base_t > tau + 60.0 - 1e-9
+    late = t > 110.0 - 1e-9
     print(f"\nstop at 30.05 s, resume at 50.05 s: coasted {coasted * 1e3:.2f} mm; object to reference at the resume: "
           + ", ".join(f"{name} {gap * 1e3:.2f} mm" for name, gap in gaps.items())
-          + f"; tracking error 80-140 s mean {error[late].mean() * 1e3:.3f} max {error[late].max() * 1e3:.3f} mm, "
+          + f"; tracking error 110-170 s mean {error[late].mean() * 1e3:.3f} max {error[late].max() * 1e3:.3f} mm, "
           f"uninterrupted over the same trajectory mean {base_error[same].mean() * 1e3:.3f} "
           f"max {base_error[same].max() * 1e3:.3f} mm")
     assert error[late].mean() < 1.1 * base_error[same].mean() and error[late].max() < 1.1 * base_error[same].max()

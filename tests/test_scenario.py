@@ -111,9 +111,10 @@ def test_controller_keys_defaults_and_checks():
     square = DIAGRAMS[0].parent / "square.yaml"
     c = load_scenario(square, "SquareCopper").controller
     assert (c.feed_forward_drag, c.integral_bandwidth, c.switch_margin, c.scale_infeasible, c.choose_frequency) == (
-        True, 0.1, 0.05, True, False)
-    assert (c.position_bandwidth, c.yaw_bandwidth) == (0.2, 0.4)
+        True, 0.05, 0.05, True, False)
+    assert (c.position_bandwidth, c.yaw_bandwidth, c.drag) == (0.15, 0.3, None)
     assert c.integral_max_acceleration == [5e-5, 1e-3] and c.integral_band == [2e-3, 0.035]
+    assert c.integral_rate_band == [1e-4, 0.01]
     paper = load_scenario(square, "SquareCopperPaperController").controller
     assert (paper.feed_forward_drag, paper.integral_bandwidth, paper.switch_margin, paper.scale_infeasible) == (
         False, 0.0, None, False)
@@ -123,9 +124,10 @@ def test_controller_keys_defaults_and_checks():
     assert load_scenario(square, "SquareCopper").rig.freq_bounds_hz == [8.5, 11.5]
     for text, key in [("controller: {allocator: multi}", "controller.allocator"),
                       ("controller: {allocator: canonical, choose_frequency: true}", "controller.choose_frequency"),
-                      ("controller: {integral_bandwidth: 0.4}", "controller.integral_bandwidth"),
+                      ("controller: {integral_bandwidth: 0.2}", "controller.integral_bandwidth"),
                       ("controller: {integral_band: [1.0e-3]}", "controller.integral_band"),
                       ("controller: {integral_max_acceleration: [-1.0, 0.0]}", "controller.integral_max_acceleration"),
-                      ("controller: {switch_margin: -0.5}", "controller.switch_margin")]:
+                      ("controller: {switch_margin: -0.5}", "controller.switch_margin"),
+                      ("controller: {drag: {quadratic: -0.5}}", "controller.drag.quadratic")]:
         with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
             load_scenario(square, "SquareCopper", text)

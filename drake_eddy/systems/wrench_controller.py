@@ -86,14 +86,18 @@ def pid_gains(bandwidth, damping_ratio, integral_bandwidth=0.0):
     return w * w + 2 * zeta * w * wi, 2 * zeta * w + wi, w * w * wi
 
 
-def integrate_error(integral, error, period, limits, bands, enabled=True):
+def integrate_error(integral, error, period, limits, bands, enabled=True, *, rate_error=None,
+                    rate_bands=(np.inf, np.inf)):
     """One step of the bounded (anti-windup) integral of the pose error: z + period * error, where
 
     - nothing changes unless ``enabled`` (the pose is fresh and the coils were on: a stall without
       feedback or authority does not wind up);
     - the position part integrates only while |error_xy| <= bands[0] [m] and the yaw part only while
       |error_yaw| <= bands[1] [rad] (conditional integration: a large transient, e.g. after a blackout,
-      is left to the PD terms);
+      is left to the PD terms), and, with ``rate_error`` (3) [m/s, m/s, rad/s] (reference minus
+      estimate), only while |rate_error_xy| <= rate_bands[0] [m/s] and |rate_error_yaw| <=
+      rate_bands[1] [rad/s] (the raft catching up with its reference, e.g. after a Resume, is a
+      transient too: integrating its lag winds up an overshoot that decays only at the integral's pole);
     - the result is clipped to |z_xy| <= limits[0] [m s] (the Euclidean norm, so the bound does not
       depend on the axes) and |z_yaw| <= limits[1] [rad s].
 
@@ -103,12 +107,13 @@ def integrate_error(integral, error, period, limits, bands, enabled=True):
     e = np.asarray(error, dtype=float)
     if not enabled:
         return z
-    if np.linalg.norm(e[INTEGRAL_POSITION]) <= bands[0]:
+    r = np.zeros(INTEGRAL_SIZE) if rate_error is None else np.asarray(rate_error, dtype=float)
+    if np.linalg.norm(e[INTEGRAL_POSITION]) <= bands[0] and np.linalg.norm(r[INTEGRAL_POSITION]) <= rate_bands[0]:
         z[INTEGRAL_POSITION] += period * e[INTEGRAL_POSITION]
         norm = np.linalg.norm(z[INTEGRAL_POSITION])
         if norm > limits[0]:
             z[INTEGRAL_POSITION] *= limits[0] / norm
-    if abs(e[INTEGRAL_YAW]) <= bands[1]:
+    if abs(e[INTEGRAL_YAW]) <= bands[1] and abs(r[INTEGRAL_YAW]) <= rate_bands[1]:
         z[INTEGRAL_YAW] = np.clip(z[INTEGRAL_YAW] + period * e[INTEGRAL_YAW], -limits[1], limits[1])
     return z
 
@@ -147,7 +152,8 @@ class WrenchController(LeafSystem):
     pole placement: the error's closed loop has the PD pair (zeta, omega) and a real pole at -omega_i,
     0 <= omega_i <= min(position_bandwidth, yaw_bandwidth). The integral
     (``integrate_error``) integrates while the pose is no older than ``max_staleness`` s, the last
-    allocation had a coil on, and the error is within ``integral_band`` ([m], [rad]); its contribution
+    allocation had a coil on, the error is within ``integral_band`` ([m], [rad]) and the rate error within
+    ``integral_rate_band`` ([m/s], [rad/s]; default: no band); its contribution
     is bounded by ``integral_max_acceleration`` ([m/s^2], [rad/s^2]): |ki z| never exceeds them.
     ``drag`` (the four coefficients of scenario.DragConfig, or None): the believed water drag, fed
     forward at the reference velocity (``drag_feed_forward``).
@@ -155,7 +161,7 @@ class WrenchController(LeafSystem):
 
     def __init__(self, trajectory, period, density, position_bandwidth=0.15, yaw_bandwidth=0.3,
                  damping_ratio=1.0, *, drag=None, integral_bandwidth=0.0, integral_max_acceleration=(5e-5, 1e-3),
-                 integral_band=(2e-3, 0.035), max_staleness=0.5):
+                 integral_band=(2e-3, 0.035), max_staleness=0.5, integral_rate_band=(np.inf, np.inf)):
         super().__init__()
         check_positives(period=period, density=density, position_bandwidth=position_bandwidth,
                         yaw_bandwidth=yaw_bandwidth, damping_ratio=damping_ratio, max_staleness=max_staleness)
@@ -166,6 +172,7 @@ class WrenchController(LeafSystem):
                              f"got {integral_bandwidth!r}")
         limits = np.asarray(integral_max_acceleration, dtype=float)
         bands = np.asarray(integral_band, dtype=float)
+        rate_bands = np.asarray(integral_rate_band, dtype=float)
         for name, value in (("integral_max_acceleration", limits), ("integral_band", bands)):
             if value.shape != (2,) or not np.all(np.isfinite(value)) or np.any(value < 0):
                 raise ValueError(f"{name} must be 2 finite numbers >= 0 (position, yaw), got {value!r}")
@@ -183,7 +190,10 @@ class WrenchController(LeafSystem):
         self._gains = dict(kp=kp, kd=kd, kp_yaw=kp_yaw, kd_yaw=kd_yaw, ki=ki, ki_yaw=ki_yaw)
         ki = np.array([self._gains["ki"], self._gains["ki_yaw"]])
         self._integral_limits = np.where(ki > 0, limits / np.where(ki > 0, ki, 1.0), 0.0)  # on z: |z| <= a / ki
-        self._bands = bands
+        if rate_bands.shape != (2,) or np.any(np.isnan(rate_bands)) or np.any(rate_bands < 0):
+            raise ValueError(f"integral_rate_band must be 2 numbers >= 0 (inf: no band) (velocity, yaw rate), "
+                             f"got {rate_bands!r}")
+        self._bands, self._rate_bands = bands, rate_bands
         self._state = self.DeclareVectorInputPort("estimated_state", STATE_SIZE)
         self._parameters = self.DeclareVectorInputPort("object_parameters", PARAMETERS_SIZE)
         self._staleness = self.DeclareVectorInputPort("staleness", 1)
@@ -238,8 +248,11 @@ class WrenchController(LeafSystem):
         wrench = np.zeros(WRENCH_SIZE)
         if np.all(np.isfinite(state)) and np.isfinite(radius) and radius > 0:
             error = np.array([*(sample.position - state[PLANAR_POSITION]), wrap_angle(sample.yaw - state[YAW])])
+            rate_error = np.array([*(sample.velocity - state[PLANAR_LINEAR_VELOCITY]),
+                                   sample.yaw_rate - state[YAW_RATE]])
             integral = integrate_error(integral, error, self._period, self._integral_limits, self._bands,
-                                       enabled=self._gains["ki"] > 0 and self._fresh_and_on(context))
+                                       enabled=self._gains["ki"] > 0 and self._fresh_and_on(context),
+                                       rate_error=rate_error, rate_bands=self._rate_bands)
             (yaw_inertia, mass, _), _ = self._mass_model.diagonal(radius)
             wrench = tracking_wrench(sample, state, mass, yaw_inertia, **self._gains, integral=integral,
                                      drag=self._drag)

@@ -123,6 +123,13 @@ def test_integrate_error_steps_bands_and_bounds():
     np.testing.assert_array_equal(integrate_error(z, [1e-2, 0, 0.01], 0.2, (1, 1), (5e-3, 0.1))[:2], z[:2])
     np.testing.assert_array_equal(integrate_error(z, [1e-3, 0, 0.5], 0.2, (1, 1), (5e-3, 0.1))[2], z[2])
     np.testing.assert_array_equal(integrate_error(z, [1e-3, 0, 0.01], 0.2, (1, 1), (5e-3, 0.1), enabled=False), z)
+    # With rate errors: beyond the rate band (per part) nothing is integrated; within it as before.
+    rate = dict(rate_bands=(1e-4, 0.01))
+    moving = integrate_error(z, [1e-3, 0, 0.01], 0.2, (1, 1), (5e-3, 0.1), rate_error=[2e-4, 0, 0.0], **rate)
+    np.testing.assert_array_equal(moving[:2], z[:2])
+    assert moving[2] == pytest.approx(z[2] + 0.2 * 0.01)
+    turning = integrate_error(z, [1e-3, 0, 0.01], 0.2, (1, 1), (5e-3, 0.1), rate_error=[5e-5, 5e-5, 0.02], **rate)
+    assert turning[2] == z[2] and turning[0] == pytest.approx(z[0] + 0.2 * 1e-3)
     # The bound: the norm of the position part, and the yaw part, clipped.
     z = integrate_error([3e-3, 4e-3, 0.0], [1e-3, 1e-3, -0.05], 1.0, limits=(5e-3, 0.02), bands=(1.0, 1.0))
     assert np.linalg.norm(z[:2]) == pytest.approx(5e-3) and z[2] == pytest.approx(-0.02)
@@ -168,6 +175,23 @@ def test_integral_grows_as_the_error_times_time_then_saturates_at_its_bound():
         np.testing.assert_allclose([wrench[2], wrench[3]], pd + [izz * 4e-4, mass * 2e-5], rtol=1e-9)
 
 
+def test_catching_up_does_not_wind_up():
+    """The raft 1 mm behind a reference moving at 0.5 mm/s while it stands still (as after a Resume):
+    with the default rate band of the scenario (1e-4 m/s) nothing is integrated; without a rate band the
+    1 mm lag is."""
+    trajectory = square([0, 0], 0.1, 5e-4, 0.02, 1e-4)
+    sample = trajectory.sample(60.0)
+    state = np.array([*(sample.position - [1e-3, 0.0]), sample.yaw, 0.0, 0.0, sample.yaw_rate])
+    for band, integrates in (((1e-4, 0.01), False), ((np.inf, np.inf), True)):
+        controller = WrenchController(trajectory, 0.2, DENSITY, integral_bandwidth=0.05, integral_rate_band=band)
+        context = controller.CreateDefaultContext()
+        context.SetTime(60.0)
+        controller.GetInputPort("estimated_state").FixValue(context, state)
+        controller.GetInputPort("object_parameters").FixValue(context, [0.02, 5.8e7])
+        z = controller.EvalUniquePeriodicDiscreteUpdate(context).get_vector(2).value()
+        assert (np.linalg.norm(z[:2]) == pytest.approx(0.2 * 1e-3)) if integrates else np.all(z[:2] == 0)
+
+
 def test_a_stall_outside_the_band_does_not_wind_up():
     """Stuck 1 cm and 0.1 rad off (beyond the 2 mm, 0.035 rad band) for an hour: the integral stays 0."""
     controller = WrenchController(hold([0.01, 0.0], 0.1, 5000.0), 0.2, DENSITY, integral_bandwidth=0.05)
@@ -206,7 +230,8 @@ def test_integral_term_follows_the_believed_mass():
 @pytest.mark.parametrize("kwargs, match", [
     (dict(integral_bandwidth=0.3), "integral_bandwidth"), (dict(integral_bandwidth=-0.1), "integral_bandwidth"),
     (dict(drag=(0.02, 0.5, 2e-5)), "drag"), (dict(drag=(0.02, np.nan, 0, 0)), "drag"),
-    (dict(integral_band=(1e-3,)), "integral_band"), (dict(integral_max_acceleration=(-1, 0)), "integral_max")])
+    (dict(integral_band=(1e-3,)), "integral_band"), (dict(integral_max_acceleration=(-1, 0)), "integral_max"),
+    (dict(integral_rate_band=(np.nan, 1.0)), "integral_rate_band")])
 def test_bad_integral_and_drag_options(kwargs, match):
     with pytest.raises(ValueError, match=match):
         WrenchController(hold([0, 0], 0.0, 1.0), 0.2, DENSITY, **kwargs)
