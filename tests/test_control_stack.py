@@ -94,7 +94,7 @@ def square_runs(tmp_path_factory):
 
 def test_square_copper_tracks_with_bounded_error(square_runs):
     """The first edge and corner with the default controller (drag feed-forward, integral action, coil
-    hysteresis; issue 15's target for the whole square: 0.25 mm and 0.1 deg mean). Measured here: 0.108 mm
+    hysteresis; issue 15's target for the whole square: 0.25 mm and 0.1 deg mean). Measured here: 0.090 mm
     and 0.038 deg mean, 0.19 coil switches a minute; the paper's PD controller (SquareCopperPaperController)
     measured 0.935 mm and 0.625 deg mean over these 320 s with the foam raft, and 130 switches a minute."""
     tracking = square_runs["continuous"]["tracking"]
@@ -107,8 +107,8 @@ def test_square_copper_tracks_with_bounded_error(square_runs):
 
 
 def test_baseline_tracks_worse_than_the_continuous_method(square_runs):
-    """The canonical baseline holds the heading worse (0.221 deg against 0.038 deg mean over these 320 s).
-    In position it is not worse with the issue-15 controller (0.086 mm against 0.108 mm here): its three
+    """The canonical baseline holds the heading worse (0.312 deg against 0.038 deg mean over these 320 s).
+    In position it is not worse with the issue-15 controller (0.076 mm against 0.090 mm here): its three
     poses (theta = 0, 90, 180 deg) are where the published model is exact (f_theta = 0), while the
     continuous allocator's arbitrary axes meet the model's f_theta gap; the integral action covers part of
     that gap. So only the heading is asserted, and the position within 2x."""
