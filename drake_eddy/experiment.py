@@ -29,12 +29,12 @@ from drake_eddy.analysis import (  # noqa: F401 (re-exported: the run folder's a
     yaw_of_quaternions,
 )
 from drake_eddy.control_stack import MakeControlStack
-from drake_eddy.meshcat_view import OPERATOR_LEGEND, RIG_VIEW_LEGEND, SetRigView, with_legend
+from drake_eddy.meshcat_view import OPERATOR_LEGEND, SetSceneView, scene_legend, with_legend
 from drake_eddy.operator_page import AddOperatorPage
 from drake_eddy.physics.bodies import PAPER_OBJECTS, solid_sphere
 from drake_eddy.plots import plot_run
 from drake_eddy.provenance import code_version
-from drake_eddy.replay import COMMANDS, DETECTION, STATUS
+from drake_eddy.replay import COMMANDS, DETECTION, OPERATOR, STATUS
 from drake_eddy.rig import coil_positions, object_height
 from drake_eddy.scenario import ScenarioError, dump_scenario
 from drake_eddy.signals import (
@@ -44,6 +44,7 @@ from drake_eddy.signals import (
     PARAMETERS_SIZE,
     DetectionStamps,
     DriverReport,
+    OperatorClock,
     OperatorState,
     StatusStamps,
 )
@@ -52,12 +53,31 @@ from drake_eddy.stations.sim_station import MakeSimStation, set_initial_velocity
 from drake_eddy.systems.run_logger import RunLogger
 
 
-def open_loop_commands(scenario):
-    """The (5N,) command vector of ``scenario.open_loop``; coils without a row are off."""
+def open_loop_commands(scenario, rows=None):
+    """The (5N,) command vector of ``scenario.open_loop`` (or of the given ``rows``); coils without a row
+    are off."""
     commands = np.zeros((len(scenario.rig.coils), COMMAND_SIZE))
-    for i, row in enumerate(scenario.open_loop.commands):
+    for i, row in enumerate(scenario.open_loop.commands if rows is None else rows):
         commands[i] = row
     return commands.reshape(-1)
+
+
+def AddOpenLoopSource(builder, scenario):
+    """The open-loop commands' source, named "open_loop": a ConstantVectorSource of ``open_loop.commands``,
+    or with a ``schedule`` a TrajectorySource of the commands held piecewise constant (each step's
+    commands from its start on; before the first, ``commands``). Its output port is "y0"."""
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    schedule = scenario.open_loop.schedule
+    if not schedule:
+        return builder.AddNamedSystem("open_loop", ConstantVectorSource(open_loop_commands(scenario)))
+    times = [0.0] + [step.start for step in schedule if step.start > 0]
+    values = [open_loop_commands(scenario)] if schedule[0].start > 0 else []
+    values += [open_loop_commands(scenario, step.commands) for step in schedule]
+    end = max(times[-1], scenario.duration) + 1.0
+    trajectory = PiecewisePolynomial.ZeroOrderHold(times + [end], np.column_stack(values + [values[-1]]))
+    return builder.AddNamedSystem("open_loop", TrajectorySource(trajectory))
 
 
 def log_period(scenario):
@@ -78,8 +98,9 @@ def AddRunLogger(builder, scenario, path, station, stack, operator=None):
     signals.DetectionStamps); replay.STATUS, the realised ``dipoles`` and the coils' ``health`` the
     adaptive estimator and the allocator read, and on the rig the status's stamps (``status_stamps``,
     signals.StatusStamps); replay.COMMANDS, the stack's dipole ``commands``. With ``operator`` (an
-    OperatorPage's port), the operator's presses and clock are sampled too (``operator``,
-    signals.OperatorState). Returns it."""
+    OperatorPage's port, an OperatorPanel's ``operator`` output), the operator's presses and clock are
+    sampled too (``operator``, signals.OperatorState) and the panel's ``clock`` (signals.OperatorClock)
+    recorded on change as replay.OPERATOR (``operator_clock``), which a replay feeds back. Returns it."""
     n = COMMAND_SIZE * len(scenario.rig.coils)
     camera = scenario.sensor.kind != "ideal"
     rate = scenario.sensor.camera.fps if camera else scenario.sensor.rate_hz
@@ -97,6 +118,8 @@ def AddRunLogger(builder, scenario, path, station, stack, operator=None):
     stamps = {DETECTION: ("rig.detection_stamps", "detection_stamps", DetectionStamps.size),
               STATUS: ("rig.status_stamps", "status_stamps", StatusStamps.size)}
     stamps = {stream: spec for stream, spec in stamps.items() if station.HasOutputPort(spec[0])}
+    if operator is not None:
+        changes[OPERATOR] = {"operator_clock": OperatorClock.size}
     for stream, (_, name, size) in stamps.items():
         changes[stream][name] = size
     logger = builder.AddNamedSystem("run_logger", RunLogger(path, channels, 1.0 / rate, changes=changes,
@@ -115,14 +138,15 @@ def AddRunLogger(builder, scenario, path, station, stack, operator=None):
     builder.Connect(stack.GetOutputPort("object_parameters"), logger.GetInputPort("object_parameters"))
     if operator is not None:
         builder.Connect(operator, logger.GetInputPort("operator"))
+        builder.Connect(operator.get_system().GetOutputPort("clock"), logger.GetInputPort("operator_clock"))
     return logger
 
 
 def AddEstimateOverlay(builder, meshcat, scenario, station, stack):
     """Meshcat for a rig run: the estimated raft (EstimatedRaftOverlay) and, from the realised dipoles,
     the coil arrows and the estimated path (CoilOverlay)."""
+    from drake_eddy.systems.coil_overlay import CoilOverlay
     from drake_eddy.systems.estimated_raft_overlay import EstimatedRaftOverlay
-    from drake_eddy.systems.meshcat_overlays import CoilOverlay
 
     raft = builder.AddNamedSystem("estimated_raft", EstimatedRaftOverlay(meshcat, object_height(scenario.object.shape)))
     builder.Connect(stack.GetOutputPort("estimated_state"), raft.get_input_port())
@@ -131,6 +155,20 @@ def AddEstimateOverlay(builder, meshcat, scenario, station, stack):
     builder.Connect(station.GetOutputPort(contract.DIPOLES), overlay.GetInputPort("dipoles"))
     builder.Connect(raft.get_output_port(), overlay.GetInputPort("body_poses"))
     return raft
+
+
+def AddSpatialOverlay(builder, meshcat, scenario, stack):
+    """Meshcat for the 6-DOF stack (free variant): the reference pose's ghost and the angular-velocity
+    arrow (systems.spatial_overlay.SpatialOverlay), from the stack's reference and estimate."""
+    from drake_eddy.stations.sim_station import meshcat_period
+    from drake_eddy.systems.spatial_overlay import SpatialOverlay
+
+    size = 0.5 * float(np.max(PAPER_OBJECTS[scenario.object.shape].bounding_box()))
+    overlay = builder.AddNamedSystem("spatial_overlay", SpatialOverlay(
+        meshcat, ghost_radius=size, publish_period=meshcat_period(scenario)))
+    builder.Connect(stack.GetOutputPort("reference"), overlay.GetInputPort("reference"))
+    builder.Connect(stack.GetOutputPort("estimated_state"), overlay.GetInputPort("estimated_state"))
+    return overlay
 
 
 @dataclass
@@ -184,17 +222,21 @@ def BuildExperiment(scenario, meshcat=None, emulate=False, run_log=None, operato
             run_logger = AddRunLogger(builder, scenario, run_log, station, stack,
                                       operator=page.operator if page else None)
     elif scenario.open_loop is not None:
-        source = builder.AddNamedSystem("open_loop", ConstantVectorSource(open_loop_commands(scenario)))
+        source = AddOpenLoopSource(builder, scenario)
         builder.Connect(source.get_output_port(), station.GetInputPort(contract.DIPOLE_COMMANDS))
         commands = (source, "y0")
     else:
         raise ScenarioError("the scenario has no driver: give it a controller and trajectory, or open_loop")
+    if meshcat is not None and stack is not None and stack.HasOutputPort("controller_mode"):
+        AddSpatialOverlay(builder, meshcat, scenario, stack)
     ports = {"marker_pose": (truth, "truth.marker_pose"), "dipoles": (station, contract.DIPOLES),
              "commands": commands, "health": (station, contract.COIL_HEALTH), "wrench": (truth, "truth.wrench")}
     if scenario.sensor.kind == "ideal":
         ports["measurement"] = (station, contract.MARKER_MEASUREMENT)
     if stack is not None:
         ports.update({name: (stack, name) for name in STACK_LOGS})
+        if stack.HasOutputPort("controller_mode"):  # the 6-DOF stack (free variant)
+            ports["controller_mode"] = (stack, "controller_mode")
         if scenario.sensor.kind != "ideal":
             ports["measurement"] = (stack, "measurement")
             ports["estimator_counts"] = (stack, "estimator_counts")
@@ -266,6 +308,15 @@ def set_true_radius(sim_station, root_context, scenario, radius):
         SpatialInertia.MakeFromCentralInertia(sphere.mass, np.zeros(3), inertia))
 
 
+def set_initial_conditions(sim_station, root_context, scenario):
+    """The object's initial velocity (stations.sim_station.set_initial_velocity) and, for a sphere given
+    ``object.radius``, the body's mass and inertia of a sphere of that radius (``set_true_radius``; the
+    models are drawn at their nominal size)."""
+    set_initial_velocity(sim_station, root_context, scenario)
+    if scenario.object.radius is not None and PAPER_OBJECTS[scenario.object.shape].shape == "sphere":
+        set_true_radius(sim_station, root_context, scenario, scenario.object.radius)
+
+
 def run_experiment(scenario, out_dir, meshcat=None, progress=True, emulate=False, operator=False):
     """Simulates ``scenario`` and writes its run folder ``out_dir``; returns the summary dict.
     ``emulate``: through the hardware station and the emulated rig (see ``BuildExperiment``), which
@@ -281,11 +332,11 @@ def run_experiment(scenario, out_dir, meshcat=None, progress=True, emulate=False
     (out / "diagram.dot").write_text(experiment.diagram.GetGraphvizString(max_depth=2))
     simulator = Simulator(experiment.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
-    set_initial_velocity(experiment.sim_station, simulator.get_mutable_context(), scenario)
+    set_initial_conditions(experiment.sim_station, simulator.get_mutable_context(), scenario)
     monitor = Progress(scenario.duration, enabled=progress)
     simulator.set_monitor(monitor)
     if meshcat is not None:
-        SetRigView(meshcat)  # before recording: the replay opens on the rig too
+        SetSceneView(meshcat, scenario)  # before recording: the replay opens on the rig too
         meshcat.StartRecording(set_visualizations_while_recording=experiment.operator_page is not None)
     simulator.Initialize()
     wall_start = time.perf_counter()
@@ -311,6 +362,6 @@ def run_experiment(scenario, out_dir, meshcat=None, progress=True, emulate=False
     if meshcat is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()
-        legend = RIG_VIEW_LEGEND + (OPERATOR_LEGEND if experiment.operator_page is not None else ())
+        legend = scene_legend(scenario) + (OPERATOR_LEGEND if experiment.operator_page is not None else ())
         (out / "replay.html").write_text(with_legend(meshcat.StaticHtml(), legend))
     return summary

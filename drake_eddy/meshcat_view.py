@@ -6,7 +6,8 @@ at Meshcat's default view, where the 0.62 m tank is a small box on the grid), an
 and axes (the floor grid at z = 0 cuts through the water). ``DrawRig(meshcat, scenario)`` draws the tank
 and the Omnimagnets where no simulated plant does (rig runs). ``RIG_VIEW_LEGEND`` names what is drawn
 (the README quotes it), ``OPERATOR_LEGEND`` what the operator's page adds, and ``with_legend(html)``
-puts a legend on a replay.html.
+puts a legend on a replay.html. On the free variant (microgravity) ``SetSceneView`` frames the coils
+around the workspace instead and ``MICROGRAVITY_VIEW_LEGEND`` names what is drawn (``scene_legend``).
 """
 
 import html as html_escape
@@ -89,3 +90,35 @@ def with_legend(page, lines=RIG_VIEW_LEGEND, title="What is drawn"):
     if end < 0:
         raise ValueError("page has no </body>: not a Meshcat page")
     return page[:end] + box + page[end:]
+
+
+MICROGRAVITY_CAMERA_IN_WORLD = np.array([0.32, -0.42, 0.22])
+"""Meshcat's camera [m] for the free variant: outside the coils' tetrahedron, a little above it."""
+MICROGRAVITY_TARGET_IN_WORLD = np.array([0.0, 0.0, 0.0])
+"""Where it looks on the free variant [m]: the workspace centre."""
+
+MICROGRAVITY_VIEW_LEGEND = (
+    "four dark grey cubes around the centre: the Omnimagnets (a tetrahedron, 0.15 m from the centre)",
+    "the copper or aluminium object, alone: no raft, no tank, no gravity",
+    "orange arrow at a coil: its rotation axis, length proportional to M / m_max; a grey ball: the coil is off",
+    "translucent green ghost with axes: the reference pose (red, green, blue: its x, y, z axes)",
+    "magenta arrow at the object: its (estimated) angular velocity, 0.2 m per rad/s",
+    "blue line: the path the object has traced",
+)
+
+
+def SetSceneView(meshcat, scenario):
+    """``SetRigView`` on the water rig; on the free variant, a view of the coils around the workspace
+    (MICROGRAVITY_CAMERA_IN_WORLD looking at the centre), Meshcat's grid and axes hidden as well."""
+    if scenario.raft.variant == "free":
+        meshcat.SetCameraPose(MICROGRAVITY_CAMERA_IN_WORLD, MICROGRAVITY_TARGET_IN_WORLD)
+        meshcat.SetProperty("/Grid", "visible", False)
+        meshcat.SetProperty("/Axes", "visible", False)
+    else:
+        SetRigView(meshcat)
+
+
+def scene_legend(scenario):
+    """What is drawn for ``scenario``: RIG_VIEW_LEGEND on the water rig, MICROGRAVITY_VIEW_LEGEND on the
+    free variant."""
+    return MICROGRAVITY_VIEW_LEGEND if scenario.raft.variant == "free" else RIG_VIEW_LEGEND

@@ -9,7 +9,6 @@ angles in degrees where the field name says ``deg``.
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import List, Optional
 
 import yaml
@@ -20,7 +19,9 @@ from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.sensors import CameraConfig
 
 from drake_eddy.config_schema import check_schema, read_yaml
+from drake_eddy.models_path import project_file
 from drake_eddy.physics.bodies import PAPER_OBJECTS
+from drake_eddy.realism import RealismConfig, realism_problems
 from drake_eddy.rig_config import CoilConfig, RigConfig, rig_problems  # noqa: F401 (CoilConfig: part of the schema)
 
 
@@ -47,13 +48,22 @@ class ObjectConfig:
 
 @dataclass
 class RaftConfig:
-    """The floating raft. ``variant``: "planar" (x, y, yaw on the water surface) or "free" (6-DOF body,
-    zero gravity, no drag: the microgravity study). Initial pose and velocity in the world:
-    ``initial_xy`` [m], ``initial_yaw_deg`` [deg], ``initial_velocity`` [vx, vy (m/s), yaw rate (rad/s)]."""
+    """The floating raft. ``variant``: "planar" (x, y, yaw on the water surface) or "free" (the
+    microgravity study: the object alone as a free 6-DOF body, no raft, zero gravity, no drag).
+    Initial pose and velocity in the world: ``initial_xy`` [m], ``initial_yaw_deg`` [deg],
+    ``initial_velocity`` [vx, vy (m/s), yaw rate (rad/s)]. The free variant's full pose:
+    ``initial_position`` [x, y, z] [m] of the object centre (default [initial_xy, the height it would
+    hang at under the raft]) and ``initial_rpy_deg`` [roll, pitch, yaw] [deg] (Drake's RollPitchYaw;
+    default [0, 0, initial_yaw_deg]); ``initial_spatial_velocity`` [w_x, w_y, w_z, v_x, v_y, v_z]
+    (rad/s, m/s, world frame, Drake's SpatialVelocity order; the free object's centre, or on the planar
+    raft only w_z, v_x, v_y) replaces ``initial_velocity`` when given."""
     variant: str = "planar"
     initial_xy: List[float] = field(default_factory=lambda: [0.0, 0.0])
     initial_yaw_deg: float = 0.0
     initial_velocity: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    initial_position: Optional[List[float]] = None
+    initial_rpy_deg: Optional[List[float]] = None
+    initial_spatial_velocity: Optional[List[float]] = None
 
 
 @dataclass
@@ -98,9 +108,19 @@ class SensorConfig:
 
 
 @dataclass
-class OpenLoopConfig:
-    """Fixed coil commands, one row [M, w_x, w_y, w_z, f_hz] per coil (missing rows: coil off)."""
+class OpenLoopStep:
+    """From ``start`` [s] on (until the next step's start), the coil ``commands``, one row
+    [M, w_x, w_y, w_z, f_hz] per coil (missing rows: coil off; no rows: all off)."""
+    start: float = 0.0
     commands: List[List[float]] = field(default_factory=list)
+
+
+@dataclass
+class OpenLoopConfig:
+    """Fixed coil commands, one row [M, w_x, w_y, w_z, f_hz] per coil (missing rows: coil off), or a
+    ``schedule`` of OpenLoopStep (starts increasing; before the first start the ``commands``)."""
+    commands: List[List[float]] = field(default_factory=list)
+    schedule: List[OpenLoopStep] = field(default_factory=list)
 
 
 @dataclass
@@ -110,7 +130,15 @@ class TrajectoryConfig:
     outline at constant heading) or "hold". ``center`` [m], ``size`` [m] (square side, U height),
     cruise ``speed`` [m/s], ``yaw_rate`` [rad/s], ``max_acceleration`` [m/s^2], ``heading_deg`` [deg]
     (the square's first edge direction, the U's constant heading, the hold's yaw), ``duration`` [s]
-    (hold only)."""
+    (hold and pose_hold).
+
+    The free variant's kinds (drake_eddy.control.spatial_trajectories): "pose_hold" (hold
+    ``position`` [x, y, z] [m] and ``rpy_deg`` [3] [deg], default level), "pose_path" (rest to rest
+    through ``waypoints``, rows [x, y, z, roll_deg, pitch_deg, yaw_deg], moving and turning together
+    along each leg, at most ``speed`` [m/s] and ``angular_speed`` [rad/s], accelerations at most
+    ``max_acceleration`` [m/s^2] and ``max_angular_acceleration`` [rad/s^2], default angular_speed *
+    max_acceleration / speed) and "detumble" (bring the angular velocity to zero, then hold the attitude
+    reached, at ``position``, by default where the object is first seen)."""
     kind: str = "square"
     center: List[float] = field(default_factory=lambda: [0.0, 0.0])
     size: float = 0.1
@@ -119,18 +147,25 @@ class TrajectoryConfig:
     max_acceleration: float = 1e-4
     heading_deg: float = 0.0
     duration: float = 60.0
+    position: Optional[List[float]] = None
+    rpy_deg: Optional[List[float]] = None
+    waypoints: List[List[float]] = field(default_factory=list)
+    angular_speed: float = 0.05
+    max_angular_acceleration: Optional[float] = None
 
 
 @dataclass
 class AdaptiveConfig:
     """Online estimation of the object's radius and conductivity (drake_eddy.systems.adaptive_estimator):
-    ``method`` "gauss_newton", "gradient" (projected gradient with backtracking, the paper's) or
-    "momentum"; ``loss`` "acceleration" or "force"; the most recent ``window`` samples, each a time
-    window of 2 ``baseline`` s, ``stride`` s apart; box bounds [m] and [S/m]; ``estimate_conductivity``
-    false holds sigma at the controller's belief; ``model_drag``: the estimator knows the water drag
-    (the controller's believed drag, ``controller.drag``, by default the scenario's drag coefficients,
-    as calibrated on the rig); ``max_radius_std`` [m]: a step is
-    taken only when the window determines the radius at least this well. The estimate starts from
+    ``method`` "gauss_newton", "newton", "gradient" (projected gradient with backtracking, the paper's) or
+    "momentum" (control.adaptive.online_step); ``loss`` "acceleration" or "force"; the most recent
+    ``window`` samples, each a time window of 2 ``baseline`` s, ``stride`` s apart; box bounds [m] and
+    [S/m]; ``estimate_conductivity`` false holds sigma at the controller's belief; ``model_drag``: the
+    estimator knows the water drag (the controller's believed drag, ``controller.drag``, by default the
+    scenario's drag coefficients, as calibrated on the rig);
+    ``max_radius_std`` [m]: a step is taken only when the window determines the radius at least this well;
+    ``max_relative_step``: a (Gauss-)Newton step changes each parameter by at most this fraction of its
+    value (a trust region that also averages the windows' noise over steps). The estimate starts from
     ``controller.radius`` / ``controller.conductivity``."""
     method: str = "gauss_newton"
     loss: str = "acceleration"
@@ -142,6 +177,27 @@ class AdaptiveConfig:
     radius_bounds: List[float] = field(default_factory=lambda: [0.005, 0.06])
     conductivity_bounds: List[float] = field(default_factory=lambda: [1.0e7, 7.0e7])
     estimate_conductivity: bool = True
+    max_relative_step: float = 0.1
+
+
+@dataclass
+class SpatialControlConfig:
+    """The 6-DOF control stack's own settings (``raft.variant: free``; control_stack._MakeFreeControlStack):
+    ``allocator`` "multi_coil" (several coils at once at distinct frequencies within ``freq_bounds_hz``
+    [Hz], at least ``min_separation_hz`` apart: control.allocation.allocate_multi) or "continuous" (one
+    coil at ``rig.freq_hz``: allocate); ``attitude_bandwidth`` [rad/s], the attitude loop's natural
+    frequency (the position loop's is ``controller.position_bandwidth``); detumble: the attitude is
+    latched once the estimated |w| stayed below ``detumble_rate_deg_s`` [deg/s] for ``detumble_dwell_s``
+    [s]. The pose smoother (systems.free_pose_smoother) models white accelerations of spectral densities
+    ``acceleration_noise`` [m^2 s^-3] and ``angular_acceleration_noise`` [rad^2 s^-3]."""
+    allocator: str = "multi_coil"
+    freq_bounds_hz: List[float] = field(default_factory=lambda: [8.5, 11.5])
+    min_separation_hz: float = 1.0
+    attitude_bandwidth: float = 0.3
+    detumble_rate_deg_s: float = 0.2
+    detumble_dwell_s: float = 2.0
+    acceleration_noise: float = 1.0e-8
+    angular_acceleration_noise: float = 1.0e-5
 
 
 @dataclass
@@ -178,7 +234,8 @@ class ControllerConfig:
     far-field sphere's canonical values (the adaptive estimator keeps the sphere's, whose radius and
     conductivity it estimates). The believed object ``radius`` [m], ``conductivity`` [S/m] and
     ``density`` [kg/m^3] default to the
-    simulator's object (a known object)."""
+    simulator's object (a known object). ``spatial``: the 6-DOF stack's settings (free variant; None:
+    SpatialControlConfig's defaults)."""
     period: float = 0.2
     allocator: str = "continuous"
     position_bandwidth: float = 0.15
@@ -200,6 +257,7 @@ class ControllerConfig:
     density: Optional[float] = None
     canonical_model: Optional[str] = None
     adaptive: Optional[AdaptiveConfig] = None
+    spatial: Optional[SpatialControlConfig] = None
 
 
 @dataclass
@@ -233,7 +291,8 @@ class Scenario:
     ``time_step`` [s] (with the rendered camera the largest step, the sim station stepping at the
     camera period / 2^m not above it: stations.sim_station.plant_time_step) and the ``simulator``
     settings, the simulated
-    ``duration`` [s], the ``seed`` of every random draw and the ``faults`` injected into the simulated rig."""
+    ``duration`` [s], the ``seed`` of every random draw, the ``faults`` injected into the simulated rig
+    and its non-idealities, ``realism`` (drake_eddy.realism: all off by default)."""
     rig: RigConfig = field(default_factory=RigConfig)
     object: ObjectConfig = field(default_factory=ObjectConfig)
     raft: RaftConfig = field(default_factory=RaftConfig)
@@ -247,6 +306,91 @@ class Scenario:
     faults: FaultsConfig = field(default_factory=FaultsConfig)
     duration: float = 60.0
     seed: int = 0
+    realism: RealismConfig = field(default_factory=RealismConfig)
+
+
+SPATIAL_KINDS = ("pose_hold", "pose_path", "detumble")
+"""The trajectory kinds of the free variant (6-DOF)."""
+
+
+def _numbers(name, value, count, problems, positive=False):
+    """Appends a problem unless ``value`` is a list of ``count`` finite numbers (> 0 with ``positive``)."""
+    if len(value) != count or not all(math.isfinite(v) for v in value):
+        problems.append(f"{name}: needs {count} finite numbers, got {value!r}")
+    elif positive and not all(v > 0 for v in value):
+        problems.append(f"{name}: needs {count} numbers > 0, got {value!r}")
+
+
+def _free_variant_problems(scenario):
+    """The 6-DOF keys' checks: the raft's pose and velocity, the free trajectory kinds, the spatial
+    controller settings, and which combinations the variants take."""
+    problems = []
+    raft, free = scenario.raft, scenario.raft.variant == "free"
+    for key, count in (("initial_position", 3), ("initial_rpy_deg", 3), ("initial_spatial_velocity", 6)):
+        value = getattr(raft, key)
+        if value is not None:
+            _numbers(f"raft.{key}", value, count, problems)
+    if not free:
+        for key in ("initial_position", "initial_rpy_deg"):
+            if getattr(raft, key) is not None:
+                problems.append(f"raft.{key}: the planar raft floats on the water; give initial_xy and "
+                                f"initial_yaw_deg (raft.{key} is for the free variant)")
+        V = raft.initial_spatial_velocity
+        if V is not None and len(V) == 6 and any(V[i] != 0 for i in (0, 1, 5)):
+            problems.append(f"raft.initial_spatial_velocity: the planar raft has only w_z, v_x and v_y "
+                            f"(w_x, w_y, v_z must be 0), got {V!r}")
+    if raft.initial_spatial_velocity is not None and any(v != 0 for v in raft.initial_velocity):
+        problems.append("raft.initial_spatial_velocity and raft.initial_velocity: give one of them")
+    if free and scenario.sensor.kind != "ideal":
+        problems.append("sensor.kind: the free object carries no marker: the free variant needs the ideal pose "
+                        "sensor (kind: ideal)")
+    trajectory = scenario.trajectory
+    if trajectory is not None:
+        spatial = trajectory.kind in SPATIAL_KINDS
+        if free and not spatial:
+            problems.append(f"trajectory.kind: {trajectory.kind!r} is planar; the free variant takes "
+                            f"{', '.join(SPATIAL_KINDS)}")
+        if spatial and not free:
+            problems.append(f"trajectory.kind: {trajectory.kind!r} needs raft.variant: free")
+        if spatial:
+            if trajectory.position is not None:
+                _numbers("trajectory.position", trajectory.position, 3, problems)
+            if trajectory.rpy_deg is not None:
+                _numbers("trajectory.rpy_deg", trajectory.rpy_deg, 3, problems)
+            if trajectory.kind == "pose_hold" and trajectory.position is None:
+                problems.append("trajectory.position: pose_hold needs the position [x, y, z] to hold")
+            if trajectory.kind == "pose_path":
+                if len(trajectory.waypoints) < 2:
+                    problems.append("trajectory.waypoints: pose_path needs at least 2 rows "
+                                    "[x, y, z, roll_deg, pitch_deg, yaw_deg]")
+                for i, row in enumerate(trajectory.waypoints):
+                    _numbers(f"trajectory.waypoints[{i}]", row, 6, problems)
+                for key in ("speed", "angular_speed", "max_acceleration"):
+                    _numbers(f"trajectory.{key}", [getattr(trajectory, key)], 1, problems, positive=True)
+                if trajectory.max_angular_acceleration is not None:
+                    _numbers("trajectory.max_angular_acceleration", [trajectory.max_angular_acceleration], 1,
+                             problems, positive=True)
+            if trajectory.kind != "pose_path" and trajectory.waypoints:
+                problems.append(f"trajectory.waypoints: only pose_path takes waypoints, not {trajectory.kind!r}")
+    controller = scenario.controller
+    if controller is not None and free:
+        if controller.allocator != "continuous":
+            problems.append(f"controller.allocator: {controller.allocator!r}: the free variant's allocator is "
+                            "chosen by controller.spatial.allocator")
+    if controller is not None and controller.spatial is not None:
+        c = controller.spatial
+        if c.allocator not in ("multi_coil", "continuous"):
+            problems.append(f"controller.spatial.allocator: {c.allocator!r} is not 'multi_coil' or 'continuous'")
+        if len(c.freq_bounds_hz) != 2 or not (0 < c.freq_bounds_hz[0] <= c.freq_bounds_hz[1]):
+            problems.append(f"controller.spatial.freq_bounds_hz: needs [low, high] with 0 < low <= high, "
+                            f"got {c.freq_bounds_hz!r}")
+        elif c.freq_bounds_hz[1] > scenario.rig.max_freq_hz:
+            problems.append(f"controller.spatial.freq_bounds_hz: {c.freq_bounds_hz[1]} Hz is above rig.max_freq_hz "
+                            f"({scenario.rig.max_freq_hz} Hz)")
+        for key in ("min_separation_hz", "attitude_bandwidth", "detumble_rate_deg_s", "detumble_dwell_s",
+                    "acceleration_noise", "angular_acceleration_noise"):
+            _numbers(f"controller.spatial.{key}", [getattr(c, key)], 1, problems, positive=True)
+    return problems
 
 
 def _validate(scenario, where):
@@ -261,6 +405,7 @@ def _validate(scenario, where):
     if scenario.sensor.kind not in ("ideal", "rendered"):
         problems.append(f"sensor.kind: {scenario.sensor.kind!r} is not 'ideal' or 'rendered'")
     problems += rig_problems(scenario.rig)
+    problems += realism_problems(scenario)
     for name in ("time_step", "duration", "sensor.rate_hz"):
         value = scenario
         for part in name.split("."):
@@ -278,8 +423,6 @@ def _validate(scenario, where):
             problems.append("open_loop and controller: give one driver, not both")
         if scenario.trajectory is None:
             problems.append("controller: needs a trajectory")
-        if scenario.raft.variant != "planar":
-            problems.append("controller: the control stack is planar (x, y, yaw); the free variant runs open loop")
         c = scenario.controller
         if c.allocator not in ("continuous", "canonical", "multi_coil"):
             problems.append(f"controller.allocator: {c.allocator!r} is not 'continuous', 'canonical' or "
@@ -313,8 +456,9 @@ def _validate(scenario, where):
                 problems.append(f"controller.{key}: must be finite and > 0, got {value!r}")
     if scenario.controller is not None and scenario.controller.adaptive is not None:
         a = scenario.controller.adaptive
-        if a.method not in ("gauss_newton", "gradient", "momentum"):
-            problems.append(f"controller.adaptive.method: {a.method!r} is not gauss_newton, gradient or momentum")
+        if a.method not in ("gauss_newton", "newton", "gradient", "momentum"):
+            problems.append(f"controller.adaptive.method: {a.method!r} is not gauss_newton, newton, gradient or "
+                            "momentum")
         if a.loss not in ("acceleration", "force"):
             problems.append(f"controller.adaptive.loss: {a.loss!r} is not 'acceleration' or 'force'")
         for key in ("radius_bounds", "conductivity_bounds"):
@@ -323,7 +467,7 @@ def _validate(scenario, where):
                 problems.append(f"controller.adaptive.{key}: needs [low, high] with 0 < low <= high, got {pair!r}")
         if a.window < 1:
             problems.append(f"controller.adaptive.window: must be >= 1, got {a.window!r}")
-        for key in ("baseline", "stride"):
+        for key in ("baseline", "stride", "max_relative_step"):
             if not (math.isfinite(getattr(a, key)) and getattr(a, key) > 0):
                 problems.append(f"controller.adaptive.{key}: must be finite and > 0, got {getattr(a, key)!r}")
     if (scenario.object.radius_step_time is None) != (scenario.object.radius_step_to is None):
@@ -331,17 +475,29 @@ def _validate(scenario, where):
     if (scenario.object.radius_step_time is not None and scenario.object.shape in PAPER_OBJECTS
             and PAPER_OBJECTS[scenario.object.shape].shape != "sphere"):
         problems.append("object.radius_step_time: a radius step needs a sphere (the anisotropic model has no radius)")
-    if scenario.trajectory is not None:
+    if scenario.trajectory is not None and scenario.trajectory.kind not in SPATIAL_KINDS:
         if scenario.trajectory.kind not in ("square", "block_u", "hold"):
-            problems.append(f"trajectory.kind: {scenario.trajectory.kind!r} is not 'square', 'block_u' or 'hold'")
+            problems.append(f"trajectory.kind: {scenario.trajectory.kind!r} is not 'square', 'block_u' or 'hold' "
+                            f"(or, on the free variant, one of {', '.join(SPATIAL_KINDS)})")
         if len(scenario.trajectory.center) != 2:
             problems.append("trajectory.center: needs 2 numbers [x, y]")
+    problems += _free_variant_problems(scenario)
     if scenario.open_loop is not None:
         if len(scenario.open_loop.commands) > len(scenario.rig.coils):
             problems.append("open_loop.commands: more rows than coils")
         for i, row in enumerate(scenario.open_loop.commands):
             if len(row) != 5:
                 problems.append(f"open_loop.commands[{i}]: needs 5 numbers [M, w_x, w_y, w_z, f_hz], got {row!r}")
+        starts = [step.start for step in scenario.open_loop.schedule]
+        if not all(math.isfinite(t) and t >= 0 for t in starts) or any(b <= a for a, b in zip(starts, starts[1:])):
+            problems.append(f"open_loop.schedule: starts must be finite, >= 0 and increasing, got {starts!r}")
+        for i, step in enumerate(scenario.open_loop.schedule):
+            if len(step.commands) > len(scenario.rig.coils):
+                problems.append(f"open_loop.schedule[{i}].commands: more rows than coils")
+            for j, row in enumerate(step.commands):
+                if len(row) != 5:
+                    problems.append(f"open_loop.schedule[{i}].commands[{j}]: needs 5 numbers [M, w_x, w_y, w_z, "
+                                    f"f_hz], got {row!r}")
     for i, failure in enumerate(scenario.faults.coil_failures):
         if not 0 <= failure.coil < len(scenario.rig.coils):
             problems.append(f"faults.coil_failures[{i}].coil: {failure.coil} is not a coil index "
@@ -356,7 +512,8 @@ def _validate(scenario, where):
 
 
 def load_scenario(filename=None, scenario_name=None, scenario_text=None):
-    """Loads ``scenario_name`` from ``filename`` (a mapping of named scenarios), then applies the YAML
+    """Loads ``scenario_name`` from ``filename`` (a mapping of named scenarios; a relative name not found
+    from the working directory is looked up in the project, project_file), then applies the YAML
     mapping ``scenario_text`` on top (Drake hardware_sim's --scenario_text). Either may be omitted;
     with neither, the defaults. Raises ScenarioError naming the key, the scenario and the file."""
     scenario = Scenario()
@@ -364,14 +521,14 @@ def load_scenario(filename=None, scenario_name=None, scenario_text=None):
     if filename is not None:
         where = f"{filename}, scenario {scenario_name!r}"
         try:
-            raw = read_yaml(Path(filename).read_text())
+            raw = read_yaml(project_file(filename).read_text())
         except (OSError, yaml.YAMLError) as e:
             raise ScenarioError(f"{filename}: cannot read the scenario file: {e}") from e
         if not isinstance(raw, dict) or scenario_name not in raw:
             names = sorted(raw) if isinstance(raw, dict) else []
             raise ScenarioError(f"{filename}: no scenario named {scenario_name!r} (there are: {', '.join(names)})")
-        scenario = _load_checked(raw[scenario_name], where, dict(filename=str(filename), child_name=scenario_name),
-                                 scenario)
+        source = dict(filename=str(project_file(filename)), child_name=scenario_name)
+        scenario = _load_checked(raw[scenario_name], where, source, scenario)
     if scenario_text:
         where_text = f"{where} + --scenario_text"
         try:
@@ -396,7 +553,7 @@ def _load_checked(raw, where, source, defaults):
 
 def scenario_names(filename):
     """The scenario names in a scenario file, in file order (YAML anchors' helper entries included)."""
-    return list(read_yaml(Path(filename).read_text()))
+    return list(read_yaml(project_file(filename).read_text()))
 
 
 def dump_scenario(scenario):

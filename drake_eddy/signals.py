@@ -20,7 +20,10 @@ Layouts (SI units; frames as in the architecture notes):
 - ``PlanarState`` (6): [x, y, yaw, vx, vy, yaw_rate] of the object centre on the water (world; m, rad,
   m/s, rad/s), yaw unwrapped.
 - ``FreeState`` (13): [x, y, z, qw, qx, qy, qz, wx, wy, wz, vx, vy, vz]: the object centre's position
-  [m], orientation R_WB (unit quaternion) and spatial velocity [w; v] (world; rad/s, m/s).
+  [m], orientation R_WB (unit quaternion) and spatial velocity [w; v] (world; rad/s, m/s). Also the 6-DOF
+  stack's ``reference`` (the reference pose and its rates).
+- ``ControllerMode`` (1): [mode]: the 6-DOF controller's mode (control.spatial_tracking: 0 tracking,
+  1 despinning, 2 holding the attitude a detumble reached).
 - ``AllocationInfo`` (4): [coil (-1: all off), residual (weighted squared error), iterations,
   solve_time [s]].
 - ``ObjectParameters`` (2): [radius [m], conductivity [S/m]]: the object's (believed) parameters.
@@ -181,6 +184,23 @@ FREE_QUATERNION = slice(3, 7)
 FREE_ANGULAR_VELOCITY = slice(7, 10)
 FREE_LINEAR_VELOCITY = slice(10, 13)
 
+
+def make_free_state(position, quaternion, angular_velocity, velocity):
+    """FreeState vectors (..., 13) [p, q, w, v] of positions (..., 3) [m], unit quaternions [w, x, y, z]
+    (..., 4), angular velocities (..., 3) [rad/s] and velocities (..., 3) [m/s] (world frame)."""
+    return np.concatenate([np.asarray(position, float), np.asarray(quaternion, float),
+                           np.asarray(angular_velocity, float), np.asarray(velocity, float)], axis=-1)
+
+
+def free_state_parts(state):
+    """(p (3,) [m], R_WB (3, 3), w (3,) [rad/s], v (3,) [m/s]) of a FreeState vector (13,), its quaternion
+    normalised."""
+    x = np.asarray(state, dtype=float)
+    return x[FREE_POSITION], matrix_of_quaternion(x[FREE_QUATERNION]), x[FREE_ANGULAR_VELOCITY], x[FREE_LINEAR_VELOCITY]
+
+ControllerMode = namedview("ControllerMode", ["mode"])
+CONTROLLER_MODE_SIZE = ControllerMode.size
+
 # --- allocation, parameters, wrenches ------------------------------------------------------------
 
 AllocationInfo = namedview("AllocationInfo", ["coil", "residual", "iterations", "solve_time"])
@@ -239,6 +259,12 @@ OPERATOR_PRESS code, 0: none)]."""
 
 OPERATOR_PRESS = {"stop": 1.0, "resume": 2.0, "pause": 3.0}
 """The codes of OperatorState.last_press."""
+
+OperatorClock = namedview("OperatorClock", ["stopped", "paused", "held_time", "clock_offset"])
+"""What the operator's buttons set, from which the stop and the reference clock follow at any time t
+(control.retiming.reference_clock): [stopped (1: the coils are held off), paused (1: the reference is
+held), held_time (the reference time tau [s] held while stopped or paused), clock_offset (t - tau [s]
+while the clock runs)]. It changes only when a press is taken (a run log records it on change)."""
 
 ReferenceClock = namedview("ReferenceClock", ["time", "rate"])
 """The clock a controller samples its trajectory by: [time tau [s], rate dtau/dt (1 running, 0 held)]. The

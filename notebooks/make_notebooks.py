@@ -166,3 +166,161 @@ ax.legend()
 print(f"{summary['sim_time_s']:.0f} s simulated in {summary['wall_time_s']:.0f} s; mean position error "
       f"{summary['tracking']['position_error_mean_m'] * 1e3:.3f} mm")'''),
 ])
+
+notebook("notebooks/robustness_study.ipynb", [
+    ("md", "# Robustness: which non-ideality costs how much (issue 13)\n\n"
+           "The copper sphere's square (1200 s, ideal marker sensor) on the simulated rig with each non-ideality "
+           "of the Realistic scenarios alone, then all together (diagrams/robustness.yaml, values and sources in "
+           "drake_eddy/realism.py), three seeds each (a seed draws the rig's calibration errors and every noise), "
+           "with the continuous model's allocator and with the three-mode baseline of Pham et al. Then the lens "
+           "(which needs the rendered camera) in shorter rendered runs. The full study takes hours on 2 cores "
+           "(out/robustness, its table in out/robustness/table.md, the camera's in "
+           "out/robustness_camera/table.md); rerunning reuses finished trials."),
+    ("code", HEAD),
+    ("code", '''from drake_eddy.sweep import Trial, run_sweep
+
+CONDITIONS = {"ideal": "RobustIdeal", "calibration errors": "RobustCalibration",
+              "  of which coil gains, axes, positions": "RobustCoilErrors", "  of which drag": "RobustDragError",
+              "  of which object offset": "RobustObjectOffset", "electrical": "RobustElectrical",
+              "electrical, allocator unaware": "RobustElectricalUnaware", "camera timing": "RobustCamera",
+              "water": "RobustWater", "all together": "RobustAll"}
+ALLOCATORS = {"continuous": "", "three-mode": "controller: {allocator: canonical}\\n"}
+BASELINE = ("ideal", "all together")  # the three-mode baseline's conditions (each source alone: continuous only)
+if SHORT:
+    CONDITIONS = {k: CONDITIONS[k] for k in BASELINE}
+seeds = [0] if SHORT else range(3)
+duration = "duration: 8.0\\n" if SHORT else ""
+out = Path("out/notebook_robustness_short") if SHORT else Path("out/robustness")
+trials = [Trial("diagrams/robustness.yaml", name, seed, text + duration) for seed in seeds
+          for label, name in CONDITIONS.items() for allocator, text in ALLOCATORS.items()
+          if allocator == "continuous" or label in BASELINE]
+rows = run_sweep(trials, out, workers=2, progress=False)
+ids = {t.id for t in trials}
+rows = [r for r in rows if r["id"] in ids]
+print(f"{len(rows)} trials, {sum(r['status'] != 'ok' for r in rows)} failed")'''),
+    ("code", '''def stats(condition, allocator, column, scale):
+    text = ALLOCATORS[allocator] + duration
+    values = np.array([float(r[column]) * scale for r in rows if r["status"] == "ok"
+                       and r["scenario_name"] == CONDITIONS[condition] and r["scenario_text"] == text])
+    return values.mean(), values.min(), values.max()
+
+position = {(c, a): stats(c, a, "position_error_mean_m", 1e3) for c in CONDITIONS for a in ALLOCATORS
+            if a == "continuous" or c in BASELINE}
+heading = {(c, a): stats(c, a, "heading_error_mean_rad", 180 / np.pi) for c in CONDITIONS for a in ALLOCATORS
+           if a == "continuous" or c in BASELINE}
+worst = {(c, a): stats(c, a, "position_error_max_m", 1e3) for c in CONDITIONS for a in ALLOCATORS
+         if a == "continuous" or c in BASELINE}
+lines = [f"seeds {', '.join(sorted({r['seed'] for r in rows}))}: mean (min-max over the seeds)", "",
+         "| condition | position error mean [mm] | cost against ideal [mm] | position error max [mm] | "
+         "heading error mean [deg] |", "|---|---|---|---|---|"]
+for (c, a), (p, p0, p1) in position.items():
+    cost = p - position[("ideal", a)][0]
+    lines.append(f"| {c.strip()}, {a} | {p:.3f} ({p0:.3f}-{p1:.3f}) | {cost:+.3f} | {worst[(c, a)][0]:.3f} | "
+                 f"{heading[(c, a)][0]:.3f} ({heading[(c, a)][1]:.3f}-{heading[(c, a)][2]:.3f}) |")
+lines.append("")
+for c in BASELINE:
+    p_ratio = position[(c, "three-mode")][0] / position[(c, "continuous")][0]
+    h_ratio = heading[(c, "three-mode")][0] / heading[(c, "continuous")][0]
+    lines.append(f"{c}: the three-mode baseline's mean position error is {p_ratio:.2f} times the continuous "
+                 f"model's, its mean heading error {h_ratio:.2f} times")
+print("\\n".join(lines))
+(out / "table.md").write_text("\\n".join(lines) + "\\n")  # what the README's table shows'''),
+    ("code", '''fig, (ax_p, ax_h) = plt.subplots(1, 2, figsize=(13, 4.5))
+labels = [f"{c}\\n({a})" if a != "continuous" else c for c, a in position]
+x = np.arange(len(labels))
+for ax, values, unit in ((ax_p, position, "mean position error [mm]"), (ax_h, heading, "mean heading error [deg]")):
+    v = np.array(list(values.values()))
+    colors = ["tab:orange" if a == "three-mode" else "tab:blue" for _, a in values]
+    ax.bar(x, v[:, 0], yerr=[v[:, 0] - v[:, 1], v[:, 2] - v[:, 0]], capsize=3, color=colors)
+    ax.set_ylabel(unit)
+    ax.set_xticks(x, labels, rotation=35, ha="right")
+ax_p.set_title("blue: continuous model, orange: three-mode baseline (mean, min-max over seeds)")
+fig.tight_layout()'''),
+    ("md", "## The lens: the rendered camera (shorter runs)\n\n"
+           "The first 60 s of the square (on its first edge) seen through the rendered overhead camera: a pinhole "
+           "camera, the Realistic lens undistorted with the calibration `drake-eddy calibrate-camera` made from "
+           "synthetic chessboards (hardware/calibration/sim_realistic_camera.yaml), the same lens not calibrated, "
+           "and the whole Realistic scenario with both allocators. One seed; skipped in the tests' short mode "
+           "(rendering is slow; tests/test_realism.py runs the Realistic scenarios)."),
+    ("code", '''LENS = "realism: {camera: {distortion: [-0.12, 0.05, 0.0005, -0.0003, 0.0]}}\\n"
+CALIBRATED = "sensor: {kind: rendered, position_noise_m: 5.0e-4, rotation_noise_rad: 5.0e-3, " \\
+             "calibration_file: hardware/calibration/sim_realistic_camera.yaml}\\n"
+CAMERA = {"pinhole": ("SquareCopperCamera", ""), "lens, calibrated": ("SquareCopperCamera", LENS + CALIBRATED),
+          "lens, not calibrated": ("SquareCopperCamera", LENS),
+          "Realistic, continuous": ("SquareCopperRealistic", ""),
+          "Realistic, three-mode": ("SquareCopperRealistic", "controller: {allocator: canonical}\\n")}
+if SHORT:
+    print("camera study skipped in the short mode")
+else:
+    camera_trials = {label: Trial("diagrams/square.yaml", name, 0, text + "duration: 60.0\\n")
+                     for label, (name, text) in CAMERA.items()}
+    camera_rows = {r["id"]: r for r in run_sweep(list(camera_trials.values()), Path("out/robustness_camera"),
+                                                    workers=2, progress=False)}
+    lines = ["| camera | position error mean [mm] | max [mm] | heading error mean [deg] |", "|---|---|---|---|"]
+    for label, trial in camera_trials.items():
+        r = camera_rows[trial.id]
+        mean, worst = float(r["position_error_mean_m"]) * 1e3, float(r["position_error_max_m"]) * 1e3
+        lines.append(f"| {label} | {mean:.3f} | {worst:.3f} | {np.degrees(float(r['heading_error_mean_rad'])):.3f} |")
+    print("\\n".join(lines))
+    Path("out/robustness_camera/table.md").write_text("\\n".join(lines) + "\\n")'''),
+])
+
+notebook("notebooks/microgravity_studies.ipynb", [
+    ("md", "# The paper's design studies in six degrees of freedom (issue 14)\n\n"
+           "On the microgravity scenarios (diagrams/microgravity.yaml: the free object under four Omnimagnets "
+           "in a tetrahedron, no gravity, no drag). First the paper's Fig. 7 from 6-DOF data: the acceleration "
+           "and the force loss over the radius, from every window that the online estimator records over a "
+           "closed-loop run of MicrogravityAdaptive's turning path with the aluminium sphere known. Then online "
+           "adaptation (radius AND conductivity unknown, from 30 mm and copper's conductivity) over solver x "
+           "mini-batch x pose noise, and the abrupt radius change (MicrogravityRadiusStep). The full studies "
+           "are `python -m drake_eddy.studies all` (hours on 2 cores; trials run on the sweep runner and are "
+           "reused from out/microgravity_study); short mode runs a tiny grid."),
+    ("code", HEAD),
+    ("code", '''from drake_eddy import studies
+from drake_eddy.rig import object_parameters
+
+scenario = studies.landscape_scenario(duration=30.0 if SHORT else None)
+samples, weights = studies.record_windows(scenario)
+radius, conductivity = object_parameters(scenario)
+result = studies.loss_landscape(samples, 2700.0, conductivity, weights, (0.03, 5.8e7),
+                                radii=np.linspace(0.005, 0.06, 23 if SHORT else 221))
+fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+for ax, loss in zip(axes, ("acceleration", "force")):
+    ax.semilogy(result["radii"] * 1e3, result[loss]["at_truth"], label="sigma at the truth")
+    ax.semilogy(result["radii"] * 1e3, result[loss]["profiled"], "--", label="sigma profiled")
+    ax.axvline(radius * 1e3, ls=":", color="0.5")
+    ax.set_xlabel("radius [mm]")
+    ax.set_title(f"{loss} loss, {len(samples)} windows")
+axes[0].legend()
+print(studies.landscape_table(result, radius, conductivity))'''),
+    ("code", '''if SHORT:
+    grid = dict(methods=("newton",), batches=(5,), noises=(studies.NOMINAL_NOISE,), scenario_text="duration: 12.0")
+    out = Path("out/notebook_microgravity_short")
+else:
+    grid = dict(noises=tuple(studies.NOISE_LEVELS))
+    out = Path("out/microgravity_study")
+adaptation = studies.run_study(studies.study_trials("MicrogravityAdaptive", **grid), out / "adaptation", workers=2,
+                               progress=False)
+print(studies.study_table(adaptation))
+print(studies.verdict(adaptation))'''),
+    ("code", '''order, metrics = studies.ranking(adaptation)
+noises = [n for n in studies.NOISE_LEVELS if any(c.noise == n for c in adaptation)]
+fig, axes = plt.subplots(1, len(noises), figsize=(4.5 * len(noises), 3.6), squeeze=False)
+for ax, noise in zip(axes[0], noises):
+    grid_s = np.full((len(studies.METHODS), len(studies.BATCHES)), np.nan)
+    for c, m in metrics.items():
+        if c.noise == noise:
+            grid_s[studies.METHODS.index(c.method), studies.BATCHES.index(c.batch)] = min(m["settled_s"], 250.0)
+    image = ax.imshow(grid_s, vmin=0, vmax=250, cmap="viridis_r")
+    ax.set_xticks(range(len(studies.BATCHES)), [str(b) for b in studies.BATCHES])
+    ax.set_yticks(range(len(studies.METHODS)), studies.METHODS)
+    ax.set_xlabel("mini-batch (windows)")
+    ax.set_title(f"both within 2% from [s]; noise {noise}")
+fig.colorbar(image, ax=axes[0].tolist(), shrink=0.8)'''),
+    ("code", '''step_grid = {k: v for k, v in grid.items() if k != "noises"}
+radius_step = studies.run_study(studies.study_trials("MicrogravityRadiusStep", **step_grid), out / "radius_step",
+                                workers=2, progress=False)
+print("times from the step (70 s):")
+print(studies.study_table(radius_step))
+print(studies.verdict(radius_step))'''),
+])

@@ -12,8 +12,8 @@ continuous wrench model with lambda, and the mass matrix M(lambda) of a ``MassMo
 Structure: every continuous-model wrench is r^3 (beta'(X) A + beta''(X) B), with A and B fixed by the
 geometry and the command (``wrench_basis``) and X = 2 pi f mu0 sigma r^2, so the residuals and their
 derivatives in (r, sigma) are closed form (``residuals``). Optimisers: projected gradient with
-backtracking (the paper's), heavy-ball momentum, Gauss-Newton; box bounds by projection; and a batch
-identification with scipy's bounded least squares. Every online step can be guarded by the
+backtracking (the paper's), heavy-ball momentum, Gauss-Newton, Newton (``online_step``); box bounds by
+projection; and a batch identification with scipy's bounded least squares. Every online step can be guarded by the
 information the samples hold (``radius_std``): without excitation the loss is flat up to noise, and a
 gradient step would follow the noise.
 """
@@ -70,12 +70,30 @@ def model_wrench(samples, radius, conductivity, basis=None):
     return radius**3 * (beta.real[:, None] * a + beta.imag[:, None] * b)
 
 
+def window_kernel(times, start, middle, end):
+    """Weights (R-1,) of the intervals [times[j-1], times[j]] in the second difference
+    p(end) - 2 p(middle) + p(start) = sum_j weight_j a_j for piecewise-constant accelerations a_j
+    (a triangle kernel: s - start before the middle, end - s after it; intervals outside get 0)."""
+    a, b = times[:-1], times[1:]
+    left = np.clip(np.minimum(b, middle) - np.maximum(a, start), 0, None)
+    lo, hi = np.maximum(a, start), np.minimum(b, middle)
+    weight_left = np.where(left > 0, 0.5 * ((hi - start) ** 2 - (lo - start) ** 2), 0.0)
+    lo, hi = np.maximum(a, middle), np.minimum(b, end)
+    right = np.clip(hi - lo, 0, None)
+    weight_right = np.where(right > 0, 0.5 * ((end - lo) ** 2 - (end - hi) ** 2), 0.0)
+    return weight_left + weight_right
+
+
 @dataclass(frozen=True)
 class WindowSamples:
     """Samples over time windows, as the online estimator forms them: per sample the measured
     ``acceleration`` (K, nc) (a kernel-weighted average, see AdaptiveEstimator), the rotation
     ``freq_hz`` (K,), the equally weighted wrench basis ``basis`` = (A, B) (K, 6) and a ``known``
-    wrench (K, 6) not scaled by the parameters (the rig's water drag)."""
+    wrench (K, 6) not scaled by the parameters (the rig's water drag).
+
+    Several frequencies in a window (coils driven at once at distinct frequencies, the 6-DOF stack):
+    ``freq_hz`` (K, F) and the basis (K, F, 6), one slot per frequency (unused slots: frequency 0 and a
+    zero basis); the model wrench is then the sum over the slots of r^3 (beta'(X_f) A_f + beta''(X_f) B_f)."""
     acceleration: np.ndarray
     freq_hz: np.ndarray
     basis: tuple
@@ -87,21 +105,26 @@ class WindowSamples:
 
 def residuals(samples, params, mass_model, loss="acceleration", basis=None):
     """(e (K, nc), de/dr (K, nc), de/dsigma (K, nc)) of the ``loss`` ("acceleration" or "force").
-    For WindowSamples, their basis and known wrench are used (``basis`` is then ignored)."""
+    For WindowSamples, their basis and known wrench are used (``basis`` is then ignored); a basis of
+    shape (K, F, 6) with frequencies (K, F) sums its F frequency slots (WindowSamples)."""
     radius, conductivity = params
     known = 0.0
     if isinstance(samples, WindowSamples):
         basis, known = samples.basis, samples.known[:, mass_model.components]
     a, b = wrench_basis(samples) if basis is None else basis
     sel = mass_model.components
-    a, b = a[:, sel], b[:, sel]
-    x = 2.0 * np.pi * samples.freq_hz * MU0 * conductivity * radius**2
-    beta = polarizability_of_x(x)
-    dbeta = polarizability_derivative_of_x(x)
-    w = radius**3 * (beta.real[:, None] * a + beta.imag[:, None] * b)
-    dw_dx = radius**3 * (dbeta.real[:, None] * a + dbeta.imag[:, None] * b)
-    dw_dr = 3.0 * w / radius + dw_dx * (2.0 * x / radius)[:, None]
-    dw_ds = dw_dx * (x / conductivity)[:, None] if conductivity > 0 else dw_dx * 0.0
+    a, b = a[..., sel], b[..., sel]
+    f = np.asarray(samples.freq_hz, dtype=float)
+    if f.ndim == 1:  # one frequency per sample
+        f, a, b = f[:, None], a[:, None, :], b[:, None, :]
+    x = 2.0 * np.pi * f * MU0 * conductivity * radius**2  # (K, F)
+    beta = polarizability_of_x(x)[..., None]
+    dbeta = polarizability_derivative_of_x(x)[..., None]
+    w_parts = radius**3 * (beta.real * a + beta.imag * b)  # (K, F, nc)
+    dw_dx = radius**3 * (dbeta.real * a + dbeta.imag * b)
+    w = w_parts.sum(axis=1)
+    dw_dr = 3.0 * w / radius + np.sum(dw_dx * (2.0 * x / radius)[..., None], axis=1)
+    dw_ds = np.sum(dw_dx * (x / conductivity)[..., None], axis=1) if conductivity > 0 else np.zeros_like(w)
     mass, dmass = mass_model.diagonal(radius)
     acceleration = samples.acceleration
     total = w + known
@@ -160,7 +183,10 @@ def _radius_std_of(J, bounds):
     if not free[0]:
         return 0.0
     information = (J.T @ J)[np.ix_(free, free)]
-    if not np.all(np.isfinite(information)) or abs(np.linalg.det(information)) == 0:
+    if not np.all(np.isfinite(information)):
+        return np.inf
+    eigenvalues = np.linalg.eigvalsh(information)
+    if not eigenvalues[-1] > 0 or eigenvalues[0] <= 1e-12 * eigenvalues[-1]:  # singular to rounding: not determined
         return np.inf
     return float(np.sqrt(max(np.linalg.inv(information)[0, 0], 0.0)) * bounds.high[0])
 
@@ -213,37 +239,126 @@ def projected_gradient_step(samples, params, mass_model, bounds, weights=None, l
 
 
 def gauss_newton_step(samples, params, mass_model, bounds, weights=None, loss="acceleration", damping=1e-9,
-                      max_halvings=30, max_radius_std=None, max_relative_step=None):
+                      max_halvings=30, max_radius_std=None, max_relative_step=None, min_decrease=1e-6):
     """One projected Gauss-Newton step with backtracking (scaled coordinates). Returns (params, accepted).
 
     With ``weights`` the inverse noise variances of the residuals, (J^T W J)^-1 is the estimate's
     covariance: ``max_radius_std`` [m] skips the step when the radius it would give is less certain
     than that (too little excitation in the window). ``max_relative_step`` caps each parameter's
-    change per step at that fraction of its current value (a trust region against noisy windows)."""
+    change per step at that fraction of its current value (a trust region against noisy windows). A
+    step is accepted when it lowers the loss by at least the fraction ``min_decrease``."""
     basis = _basis(samples)
-    scale = bounds.high
     r, J, q = _weighted_jacobian(samples, params, mass_model, bounds, weights, loss, basis)
-    JtJ = J.T @ J
-    regularized = JtJ + damping * np.trace(JtJ) * np.eye(2) + 1e-300 * np.eye(2)
     if max_radius_std is not None and not _radius_std_of(J, bounds) <= max_radius_std:
         return np.asarray(params, float), False
+    step = _solve_free(J.T @ J, J.T @ r, bounds, damping)
+    return _backtrack(samples, params, step, mass_model, bounds, loss, basis, q, float(r @ r), max_halvings,
+                      max_relative_step, min_decrease)
+
+
+def loss_hessian(samples, params, mass_model, bounds, weights=None, loss="acceleration", basis=None,
+                 relative_step=1e-5):
+    """(S, g (2,), H (2, 2)) of the summed weighted loss S = sum_k sum_j q_j e_kj^2 / 2 at ``params``, in
+    the coordinates u = params / bounds.high: g = J^T e (analytic) and H = J^T J + sum_i e_i d2e_i/du2,
+    the second-order term from central differences of the analytic Jacobian (steps of ``relative_step``
+    times |u|). Newton's method needs that term; Gauss-Newton drops it."""
+    basis = _basis(samples) if basis is None else basis
+    r, J, _ = _weighted_jacobian(samples, params, mass_model, bounds, weights, loss, basis)
+    scale = bounds.high
+    u = np.asarray(params, dtype=float) / scale
+    second = np.zeros((2, 2))
+    for i in range(2):
+        h = relative_step * max(abs(u[i]), 1e-12)
+        shift = np.zeros(2)
+        shift[i] = h
+        _, J_plus, _ = _weighted_jacobian(samples, (u + shift) * scale, mass_model, bounds, weights, loss, basis)
+        _, J_minus, _ = _weighted_jacobian(samples, (u - shift) * scale, mass_model, bounds, weights, loss, basis)
+        second[i] = r @ ((J_plus - J_minus) / (2.0 * h))  # row i: sum_k e_k d/du_i (de_k/du_j)
+    H = J.T @ J + 0.5 * (second + second.T)
+    return 0.5 * float(r @ r), J.T @ r, H
+
+
+def newton_step(samples, params, mass_model, bounds, weights=None, loss="acceleration", max_halvings=30,
+                max_radius_std=None, max_relative_step=None, min_decrease=1e-6):
+    """One projected Newton step with backtracking (scaled coordinates), the full Hessian of the loss
+    (``loss_hessian``): where its free block is not positive definite (away from a minimum, where the
+    residuals' curvature dominates) the step is Gauss-Newton's instead, a descent direction.
+    ``max_radius_std``, ``max_relative_step`` and ``min_decrease`` as in ``gauss_newton_step``. Returns
+    (params, accepted)."""
+    basis = _basis(samples)
+    r, J, q = _weighted_jacobian(samples, params, mass_model, bounds, weights, loss, basis)
+    if max_radius_std is not None and not _radius_std_of(J, bounds) <= max_radius_std:
+        return np.asarray(params, float), False
+    _, g, H = loss_hessian(samples, params, mass_model, bounds, weights, loss, basis)
+    free = bounds.low < bounds.high
+    block = H[np.ix_(free, free)]
+    if not np.any(free):
+        return np.asarray(params, float), False
+    if not (np.all(np.isfinite(block)) and np.linalg.eigvalsh(block)[0] > 1e-12 * np.abs(block).max()):
+        H = J.T @ J  # not convex here: the Gauss-Newton step
+    step = _solve_free(H, g, bounds, 0.0)
+    return _backtrack(samples, params, step, mass_model, bounds, loss, basis, q, float(r @ r), max_halvings,
+                      max_relative_step, min_decrease)
+
+
+def _solve_free(H, g, bounds, damping):
+    """The step -H^-1 g (2,) over the parameters the ``bounds`` leave free (zero for the others), with
+    ``damping`` times trace(H) added on the diagonal."""
     free = bounds.low < bounds.high  # parameters held by the bounds carry no uncertainty
     step = np.zeros(2)
     if np.any(free):  # solve for the free parameters only (r and sigma are strongly correlated)
-        step[free] = -np.linalg.solve(regularized[np.ix_(free, free)], (J.T @ r)[free])
+        regularized = H + damping * np.trace(H) * np.eye(2) + 1e-300 * np.eye(2)
+        step[free] = -np.linalg.solve(regularized[np.ix_(free, free)], g[free])
+    return step
+
+
+def _backtrack(samples, params, step, mass_model, bounds, loss, basis, q, value, max_halvings, max_relative_step,
+               min_decrease):
+    """The projected step ``step`` (scaled coordinates) from ``params``, capped by ``max_relative_step``
+    and halved until the summed weighted loss falls below ``value`` (1 - ``min_decrease``). Returns
+    (params, accepted)."""
+    scale = bounds.high
     u = np.asarray(params, dtype=float) / scale
+    if not np.all(np.isfinite(step)):
+        return np.asarray(params, float), False
     if max_relative_step is not None:
         limit = max_relative_step * np.abs(u)
-        step *= min(1.0, float(np.min(np.where(step != 0, limit / np.maximum(np.abs(step), 1e-300), np.inf))))
-    value = float(r @ r)
+        step = step * min(1.0, float(np.min(np.where(step != 0, limit / np.maximum(np.abs(step), 1e-300), np.inf))))
     t = 1.0
     for _ in range(max_halvings):
         trial = bounds.project((u + t * step) * scale)
         trial_e, _, _ = residuals(samples, trial, mass_model, loss, basis)
-        if float(np.sum(q * trial_e**2)) <= value * (1 - 1e-6) + 0.0:
+        moved = np.any(trial != np.asarray(params, dtype=float))
+        if float(np.sum(q * trial_e**2)) <= value * (1 - min_decrease) and moved:
             return trial, True
         t *= 0.5
     return np.asarray(params, float), False
+
+
+METHODS = ("gauss_newton", "newton", "gradient", "momentum")
+"""The online optimisers (``online_step``)."""
+MOMENTUM = 0.9
+"""The heavy-ball coefficient of the "momentum" method."""
+
+
+def online_step(method, samples, params, mass_model, bounds, weights=None, loss="acceleration", velocity=None,
+                max_radius_std=None, max_relative_step=None):
+    """One step of the online estimator's ``method`` (METHODS): "gauss_newton" (``gauss_newton_step``),
+    "newton" (``newton_step``), "gradient" (projected gradient with backtracking, the paper's) or
+    "momentum" (heavy ball, MOMENTUM; ``projected_gradient_step``). ``max_relative_step`` applies to the
+    (Gauss-)Newton steps (the gradient methods' first step is 10% of the box). Returns (params,
+    velocity (2,): the momentum's, zero for the others)."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if method in ("gauss_newton", "newton"):
+        step = gauss_newton_step if method == "gauss_newton" else newton_step
+        new, _ = step(samples, params, mass_model, bounds, weights, loss, max_radius_std=max_radius_std,
+                      max_relative_step=max_relative_step)
+        return new, np.zeros(2)
+    new, velocity, _, _ = projected_gradient_step(samples, params, mass_model, bounds, weights, loss, velocity=velocity,
+                                                  momentum=MOMENTUM if method == "momentum" else 0.0,
+                                                  max_radius_std=max_radius_std)
+    return new, velocity
 
 
 def identify_batch(samples, initial, mass_model, bounds, weights=None, loss="acceleration"):
