@@ -40,6 +40,7 @@ from drake_eddy.rig import (
     MARKER_ID,
     MARKER_SIDE_M,
     allocator_m_max,
+    allocator_m_max_at,
     coil_positions,
     controller_belief,
     object_height,
@@ -160,7 +161,8 @@ def MakeControlStack(scenario):
         method=config.allocator, max_staleness=config.max_staleness, offset=0.5 * config.period,
         canonical=load_canonical_model(config.canonical_model) if config.canonical_model else None,
         freq_bounds_hz=rig.freq_bounds_hz, choose_frequency=config.choose_frequency,
-        switch_margin=config.switch_margin, scale_infeasible=config.scale_infeasible))
+        switch_margin=config.switch_margin, scale_infeasible=config.scale_infeasible,
+        m_max_at=allocator_m_max_at(rig)))
 
     for system in (controller, allocator):
         builder.Connect(smoother.GetOutputPort("estimated_state"), system.GetInputPort("estimated_state"))

@@ -150,6 +150,23 @@ def allocator_m_max(rig):
                                     for c in make_omnimagnets(rig))))
 
 
+def allocator_m_max_at(rig):
+    """The allocator's strength bound as a function of frequency, for allocators that choose it (an array
+    of frequencies [Hz] -> [A m^2]): with a voltage limit and ``rig.electrical.allocator_uses_limit``,
+    min(rig.m_max, the strength every coil realises at f about any axis); otherwise None (``rig.m_max``
+    at every frequency)."""
+    e = rig.electrical
+    if e.voltage_limit_v is None or not e.allocator_uses_limit:
+        return None
+    coils = make_omnimagnets(rig)
+
+    def m_max_at(freqs):
+        freqs = np.asarray(freqs, dtype=float)
+        return np.minimum(float(rig.m_max), np.min([c.max_rotating_dipole_strength_any_axis(freqs) for c in coils],
+                                                   axis=0))
+    return m_max_at
+
+
 def camera_intrinsics_and_pose(camera_config):
     """(CameraInfo, X_WC) of the colour camera of a Drake CameraConfig (its parent frame: the world):
     the intrinsics the estimator uses and the pose of the camera's optical frame C in the world."""

@@ -158,6 +158,41 @@ def test_multi_coil_allocator_in_the_loop(tmp_path):
     assert largest["multi_coil"] > 1.5 * largest["continuous"]
 
 
+def test_the_chosen_frequency_respects_the_coils_voltage_limit(tmp_path):
+    """Issue 15's point 3 with the realism work's electrical model: with a 24 V supply the strength a
+    coil realises falls with frequency (a V / sqrt(R^2 + (2 pi f L)^2): 34.1 A m^2 at 10 Hz, 31.2 at
+    11.5 Hz, by hand here); rig.allocator_m_max_at is that bound, and in the loop (one coil choosing its
+    frequency, and several coils; a square whose start blends ask more than the coils can give) no
+    command asks more than the bound at its own frequency, so the coils realise every command as given."""
+    from drake_eddy.rig import allocator_m_max_at
+
+    electrical = "rig: {electrical: {voltage_limit_v: 24.0, inductance_h: 0.05}}"
+    scenario = load_scenario(SQUARE, "SquareCopperBand", electrical)
+    bound = allocator_m_max_at(scenario.rig)
+    freqs = np.array([8.5, 10.0, 11.5])
+    np.testing.assert_allclose(bound(freqs), 4.94 * 24.0 / np.hypot(1.5, 2 * np.pi * freqs * 0.05), rtol=1e-12)
+    assert allocator_m_max_at(load_scenario(SQUARE, "SquareCopperBand").rig) is None
+    for name in ("SquareCopperBand", "SquareCopperMultiCoil"):
+        text = f"{electrical}\nduration: 20.0\ntrajectory: {{max_acceleration: 1.0e-3}}"
+        run_experiment(load_scenario(SQUARE, name, text), tmp_path / name, progress=False)
+        log = np.load(tmp_path / name / "log.npz")
+        commands = log["commands"].reshape(len(log["commands_t"]), -1, 5)
+        dipoles = log["dipoles"].reshape(len(log["dipoles_t"]), -1, 5)
+        on = commands[:, :, 0] > 0
+        assert np.any(commands[on, 4] != 10.0)  # the frequency is chosen
+        strength = commands[on, 0]
+        assert np.all(strength <= bound(commands[on, 4]) * (1 + 1e-9))
+        assert np.max(strength / bound(commands[on, 4])) > 0.99  # the bound binds at the start
+        # The coils realise what was commanded: where a command has been held for two log samples, the
+        # realised dipoles (logged at the same times) are the command.
+        np.testing.assert_array_equal(log["dipoles_t"], log["commands_t"])
+        held = np.flatnonzero(np.all(commands[2:] == commands[1:-1], axis=(1, 2))
+                              & np.all(commands[1:-1] == commands[:-2], axis=(1, 2))) + 2
+        held = held[np.any(on[held], axis=1)]
+        assert len(held) > 10
+        np.testing.assert_allclose(dipoles[held][:, :, 0], commands[held][:, :, 0], rtol=1e-6, atol=1e-9)
+
+
 def test_every_square_scenario_builds_a_closed_loop():
     for name in ("SquareCopper", "SquareCopperCanonical", "BlockUCopper", "SquareAluminium", "BlockUAluminium",
                  "SquareCopperPaperController", "SquareCopperMultiCoil", "SquareCopperBand"):

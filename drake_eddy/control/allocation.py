@@ -143,6 +143,23 @@ def _take(c, index):
     return type(c)(*(np.asarray(v)[index] for v in c))
 
 
+def _scaled(c, factor):
+    """Canonical values ``c`` (each (F, N)) times ``factor`` (F,) per frequency."""
+    factor = np.asarray(factor, dtype=float)[:, None]
+    return type(c)(*(np.asarray(v) * factor for v in c))
+
+
+def _strength_bounds(m_max, m_max_at, freqs):
+    """The strength bound [A m^2] at each frequency (F,): min(m_max, m_max_at(freqs)), or m_max."""
+    freqs = np.asarray(freqs, dtype=float).reshape(-1)
+    if m_max_at is None:
+        return np.full(len(freqs), float(m_max))
+    at = np.broadcast_to(np.asarray(m_max_at(freqs), dtype=float), freqs.shape)
+    if not np.all(np.isfinite(at) & (at > 0)):
+        raise ValueError(f"m_max_at must give finite strengths > 0, got {at!r} at {freqs!r} Hz")
+    return np.minimum(float(m_max), at)
+
+
 class _Problem:
     """Subproblems, one per (frequency, coil) of canonical values ``c`` (each (F, N)) flattened in that
     order (K = F N), normalised so that the desired wrench has unit weighted norm and s = M^2 / m_max^2
@@ -275,7 +292,7 @@ def _frequencies(freq_hz, freq_bounds_hz, freq_step_hz):
 
 def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, weights=None,
              canonical=None, max_iterations=30, tolerance=1e-8, freq_bounds_hz=None, freq_step_hz=0.5,
-             max_distance=MAX_DISTANCE, preferred_coil=None, switch_margin=0.0):
+             max_distance=MAX_DISTANCE, preferred_coil=None, switch_margin=0.0, m_max_at=None):
     """The paper's allocation (Eq. 17) with the continuous model: see the module docstring.
 
     ``p_W`` [m] the object centre, ``w_des`` [tau; f] [N m, N] (world, about the object centre),
@@ -290,7 +307,10 @@ def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, w
     ``freq_bounds_hz`` (lo, hi) [Hz]: None keeps the frequency at ``freq_hz``; a band makes it a
     decision: every start is solved at each frequency of a grid over the band with spacing at most
     ``freq_step_hz`` [Hz] (edges and, when inside, ``freq_hz`` included) and the best is kept, its
-    frequency in the result's ``freq_hz``. ``max_distance`` [m]: see ``usable_coils``.
+    frequency in the result's ``freq_hz``. ``max_distance`` [m]: see ``usable_coils``. ``m_max_at``: the
+    strength bound as a function of frequency (an array of frequencies [Hz] -> the bound at each
+    [A m^2], e.g. the coils' voltage limit: rig.allocator_m_max_at); the bound at f is then
+    min(m_max, m_max_at(f)), so a frequency the coils cannot drive as hard loses what it cannot deliver.
 
     Hysteresis in the coil choice: with ``preferred_coil`` (an index into ``coil_positions``, e.g. the
     coil of the last control step; None: no preference) its starts are solved first, so that among exact
@@ -309,7 +329,8 @@ def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, w
     if np.linalg.norm(np.sqrt(weights) * w_des) < NEGLIGIBLE_WRENCH:
         return _off(nothing, float(freqs[ref]))
     n, c = _unit_canonical(p_W - coils[usable], radius, conductivity, freqs, canonical)  # c: (F, N)
-    problem = _Problem(n, c, w_des, weights, m_max)  # subproblems (F, N)
+    bounds = _strength_bounds(m_max, m_max_at, freqs)  # (F,)
+    problem = _Problem(n, _scaled(c, (bounds / m_max) ** 2), w_des, weights, m_max)  # subproblems (F, N)
     num_usable = len(usable)
     starts = _starts(problem.take(ref * num_usable + np.arange(num_usable)))
     if starts is None:  # no coil can push towards w_des: switch off
@@ -332,7 +353,7 @@ def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, w
         if np.sqrt(2.0 * cost[kept]) <= np.sqrt(2.0 * cost[best]) + switch_margin:  # costs: normalised, |d| = 1
             best = kept
     f_index, coil = divmod(int(index[best]), num_usable)
-    strength = float(m_max * np.sqrt(s[best]))
+    strength = float(bounds[f_index] * np.sqrt(s[best]))
     axis = w[best] / np.linalg.norm(w[best])
     wrench = strength**2 * continuous_wrench_from_canonical(n[coil], axis, _take(c, (f_index, coil)))
     residual = float(np.sum(weights * (w_des - wrench) ** 2))
@@ -508,7 +529,7 @@ def _one_coil(sub, target, max_iterations, tolerance):
 def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds_hz, m_max,
                    weights=None, canonical=None, min_separation_hz=MIN_SEPARATION_HZ,
                    max_iterations=100, tolerance=1e-8, freq_step_hz=0.5, max_distance=MAX_DISTANCE,
-                   preferred_coil=None, switch_margin=0.0, single_tolerance=None):
+                   preferred_coil=None, switch_margin=0.0, single_tolerance=None, m_max_at=None):
     """Several coils at once, each at its own frequency within ``freq_bounds_hz`` (lo, hi) [Hz], active
     coils at least ``min_separation_hz`` apart, so that their time-averaged wrenches add (physics.md
     section 9):
@@ -533,7 +554,10 @@ def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds
       or with ``single_tolerance`` within that relative residual (``relative_residual``; e.g.
       MET_TOLERANCE, so that several coils come on only for requests one coil does not meet, which
       keeps "met" monotone in the request's size for ``scaled_to_authority``). ``preferred_coil`` and
-      ``switch_margin`` are its hysteresis in the coil choice (see ``allocate``).
+      ``switch_margin`` are its hysteresis in the coil choice (see ``allocate``);
+    - ``m_max_at``: the strength bound as a function of frequency (see ``allocate``): each slot's coil
+      is bounded by min(m_max, m_max_at(f)), and the slots are placed by the capacity times that bound
+      squared.
     """
     p_W, w_des, coils, weights = _validate(p_W, w_des, coil_positions, m_max, weights)
     if not (np.isfinite(switch_margin) and switch_margin >= 0):
@@ -563,12 +587,16 @@ def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds
     count = min(len(usable), int(np.floor((hi - lo) / min_separation_hz + 1e-9)) + 1)
     n, _ = _unit_canonical(p_W - coils[usable], radius, conductivity, [hi], canonical)
     rho = float(np.median(np.linalg.norm(p_W - coils[usable], axis=1)))
-    slots = frequency_slots((lo, hi), count, min_separation_hz,
-                            _capacity(rho, radius, conductivity, canonical, 0.5 * (lo + hi)))
+    plain = _capacity(rho, radius, conductivity, canonical, 0.5 * (lo + hi))
+
+    def capacity(freqs):  # what a frequency can do at the strength the coils realise there
+        return plain(freqs) * (_strength_bounds(m_max, m_max_at, freqs) / m_max) ** 2
+    slots = frequency_slots((lo, hi), count, min_separation_hz, capacity)
+    bounds = _strength_bounds(m_max, m_max_at, slots)
     single = allocate(p_W, w_des, coils, radius, conductivity, slots[0], m_max, weights, canonical=canonical,
                       max_iterations=max_iterations, tolerance=tolerance, freq_bounds_hz=(lo, hi),
                       freq_step_hz=freq_step_hz, max_distance=max_distance, preferred_coil=preferred_coil,
-                      switch_margin=switch_margin)
+                      switch_margin=switch_margin, m_max_at=m_max_at)
     as_multi = result([single.dipole_strength], [single.axis], [single.freq_hz], [single.coil], single.wrench,
                       single.iterations)
     enough = tolerance if single_tolerance is None else max(tolerance, single_tolerance)
@@ -577,7 +605,7 @@ def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds
     # Every usable coil at every slot: subproblem slot * U + coil.
     num_usable = len(usable)
     n, c = _unit_canonical(p_W - coils[usable], radius, conductivity, slots, canonical)
-    problem = _Problem(n, c, w_des, weights, m_max)
+    problem = _Problem(n, _scaled(c, (bounds / m_max) ** 2), w_des, weights, m_max)
     d = problem.d
     top = problem.take(np.arange(num_usable))
     costs, _, _ = _kernels.grid_scan(top.g0, top.linear, top.e, top.n, d, _CANDIDATES, _NEIGHBOURS)
@@ -602,7 +630,7 @@ def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds
     where = np.flatnonzero(usable[rank] == single.coil)
     if single.dipole_strength > 0 and len(where):
         s0, w0 = np.zeros(count), np.tile([0.0, 0.0, 1.0], (count, 1))
-        s0[where[0]], w0[where[0]] = (single.dipole_strength / m_max) ** 2, single.axis
+        s0[where[0]], w0[where[0]] = min(1.0, (single.dipole_strength / bounds[where[0]]) ** 2), single.axis
         starts.append((s0, w0))
     best = None
     for s0, w0 in starts:
@@ -612,7 +640,7 @@ def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds
         if best is None or cost < best[2]:
             best = (s, w, cost)
     s, w, _ = best
-    strengths = m_max * np.sqrt(s)
+    strengths = bounds * np.sqrt(s)
     axes = w / np.linalg.norm(w, axis=1, keepdims=True)
     wrench = np.zeros(6)
     for j in range(count):

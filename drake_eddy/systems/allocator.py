@@ -55,7 +55,10 @@ class Allocator(LeafSystem):
     coils' authority is scaled down along its direction until it is met (allocation.scaled_to_authority),
     instead of the weighted least-squares compromise (continuous and multi_coil; the info's residual is
     still against the full request). With either, "multi_coil" drives one coil whenever one meets the
-    request (within allocation.MET_TOLERANCE) and several only beyond.
+    request (within allocation.MET_TOLERANCE) and several only beyond. ``m_max_at``: the strength bound
+    as a function of frequency (rig.allocator_m_max_at: the coils' voltage limit) for the allocators
+    that choose the frequency (None: ``m_max`` at every frequency); the fixed-frequency ones use
+    ``m_max``.
     Safety rule: a non-finite input, a non-positive radius or a pose older than ``max_staleness`` s
     switches all coils off (info coil = -1), as does every coil being unhealthy. ``offset`` [s] delays
     the update within the period (set it to half a period to let the controller's update come first).
@@ -63,7 +66,7 @@ class Allocator(LeafSystem):
 
     def __init__(self, coil_positions, freq_hz, m_max, weights, object_z, period, method="continuous",
                  max_staleness=0.5, offset=0.0, canonical=None, *, freq_bounds_hz=None, choose_frequency=False,
-                 min_separation_hz=MIN_SEPARATION_HZ, switch_margin=None, scale_infeasible=False):
+                 min_separation_hz=MIN_SEPARATION_HZ, switch_margin=None, scale_infeasible=False, m_max_at=None):
         super().__init__()
         if method not in METHODS:
             raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
@@ -90,6 +93,13 @@ class Allocator(LeafSystem):
         self._scale_infeasible = bool(scale_infeasible) and method != "canonical"
         self._coils = np.asarray(coil_positions, dtype=float).reshape(-1, 3)
         self._freq_hz, self._m_max = float(freq_hz), float(m_max)
+        self._m_max_at = m_max_at
+        # The allocators that choose the frequency take the bound at f from m_max_at alone (it already holds
+        # the rig's cap); their scalar m_max is its largest value over the band.
+        self._band_m_max = self._m_max
+        if m_max_at is not None and freq_bounds_hz is not None:
+            self._band_m_max = float(np.max(m_max_at(np.linspace(*freq_bounds_hz, 31))))
+            check_positive("m_max_at over freq_bounds_hz", self._band_m_max)
         self._weights = np.asarray(weights, dtype=float).reshape(6)
         self._object_z = float(object_z)
         self._max_staleness = float(max_staleness)
@@ -155,12 +165,16 @@ class Allocator(LeafSystem):
         if self._method == "multi_coil":
             # One coil whenever it meets the request as scaled_to_authority counts it, several otherwise.
             single = dict(single_tolerance=MET_TOLERANCE) if self._scale_infeasible or hysteresis else {}
-            return allocate_multi(p_W, w_des, positions, radius, conductivity, self._freq_bounds_hz, self._m_max,
-                                  self._weights, canonical=self._canonical, min_separation_hz=self._min_separation_hz,
+            return allocate_multi(p_W, w_des, positions, radius, conductivity, self._freq_bounds_hz,
+                                  self._band_m_max, self._weights, canonical=self._canonical,
+                                  min_separation_hz=self._min_separation_hz, m_max_at=self._m_max_at,
                                   **hysteresis, **single)
         if self._method == "continuous":
-            band = dict(freq_bounds_hz=self._freq_bounds_hz) if self._choose_frequency else {}
+            if self._choose_frequency:
+                return allocate(p_W, w_des, positions, radius, conductivity, self._freq_hz, self._band_m_max,
+                                self._weights, canonical=self._canonical, freq_bounds_hz=self._freq_bounds_hz,
+                                m_max_at=self._m_max_at, **hysteresis)
             return allocate(p_W, w_des, positions, radius, conductivity, self._freq_hz, self._m_max, self._weights,
-                            canonical=self._canonical, **band, **hysteresis)
+                            canonical=self._canonical, **hysteresis)
         return allocate_canonical(p_W, w_des, positions, radius, conductivity, self._freq_hz, self._m_max,
                                   self._weights, canonical=self._canonical)

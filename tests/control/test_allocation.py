@@ -507,3 +507,49 @@ def test_hysteresis_bad_input():
     with pytest.raises(ValueError, match="switch_margin"):
         allocate([0, 0, -0.03], [0, 0, 0, 1e-6, 0, 0], COILS, R, SIGMA, F, M_MAX, PLANAR, preferred_coil=0,
                  switch_margin=-1.0)
+
+
+# --- a strength bound that falls with frequency (the coils' voltage limit) -----------------------------------
+
+def voltage_bound(freqs, volts=24.0, ohms=1.5, henries=0.05, gain=4.94):
+    """The rotating-dipole strength [A m^2] a coil of gain a I3 realises at f under a voltage limit, by
+    hand: a * V / sqrt(R^2 + (2 pi f L)^2) (rig_config.ElectricalConfig's example: 34 A m^2 at 10 Hz)."""
+    freqs = np.asarray(freqs, dtype=float)
+    return gain * volts / np.sqrt(ohms**2 + (2 * np.pi * freqs * henries) ** 2)
+
+
+def test_a_constant_strength_bound_over_frequency_changes_nothing():
+    rng = np.random.default_rng(51)
+    for _ in range(10):
+        p = random_position(rng)
+        w_des = rng.normal(size=6) * np.array([1e-6] * 3 + [1e-4] * 3)
+        plain = allocate(p, w_des, COILS, R, SIGMA, F, M_MAX, PLANAR, freq_bounds_hz=BAND)
+        bounded = allocate(p, w_des, COILS, R, SIGMA, F, M_MAX, PLANAR, freq_bounds_hz=BAND,
+                           m_max_at=lambda f: np.full(np.shape(f), 2 * M_MAX))
+        assert (bounded.coil, bounded.freq_hz) == (plain.coil, plain.freq_hz)
+        np.testing.assert_allclose(bounded.wrench, plain.wrench, rtol=1e-12, atol=1e-24)
+
+
+def test_a_falling_strength_bound_moves_the_frequency_down_and_meets_what_each_frequency_allows():
+    """A request beyond reach with the voltage limit's bound (34 A m^2 at 10 Hz, falling with f): the
+    band allocation never asks more than the bound at its frequency, and its residual equals the best of
+    the fixed-frequency allocations over the same grid, each at m_max = the bound there (a second
+    method). Without the bound the band top (11.5 Hz) would be chosen at 40 A m^2, which those coils
+    cannot drive; what they would realise (the strength clipped to the bound) is worse."""
+    grid = np.linspace(BAND[0], BAND[1], 7)  # the allocator's 0.5 Hz grid
+    rng = np.random.default_rng(52)
+    lower = 0
+    for _ in range(8):
+        p = np.array([*rng.uniform(-0.08, 0.08, size=2), -0.03])
+        w_des = np.array([0, 0, 0, *rng.normal(size=2), 0])
+        w_des *= 1e-3 / np.linalg.norm(w_des)  # 1 mN, beyond a coil
+        bounded = allocate(p, w_des, COILS, R, SIGMA, F, M_MAX, PLANAR, freq_bounds_hz=BAND, m_max_at=voltage_bound)
+        assert bounded.dipole_strength <= min(M_MAX, voltage_bound(bounded.freq_hz)) * (1 + 1e-12)
+        each = [allocate(p, w_des, COILS, R, SIGMA, f, min(M_MAX, voltage_bound(f)), PLANAR).residual for f in grid]
+        assert bounded.residual == pytest.approx(min(each), rel=1e-6)
+        plain = allocate(p, w_des, COILS, R, SIGMA, F, M_MAX, PLANAR, freq_bounds_hz=BAND)
+        realised = continuous_wrench(p - COILS[plain.coil], plain.axis, min(plain.dipole_strength,
+                                     voltage_bound(plain.freq_hz)), plain.freq_hz, R, SIGMA)
+        assert bounded.residual <= np.sum(PLANAR * (w_des - realised) ** 2) * (1 + 1e-9)
+        lower += bounded.freq_hz < plain.freq_hz
+    assert lower >= 4

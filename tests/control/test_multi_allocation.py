@@ -282,3 +282,23 @@ def test_one_coil_while_it_meets_the_request_then_several_scaled_to_their_author
     assert largest - 1.0 / 64 - 0.01 <= alpha <= largest + 0.01
     assert alpha > 1.3 * one_alpha and len(result.active) >= 2
     check(result, p, alpha * w_big, PLANAR)
+
+
+def test_a_falling_strength_bound_bounds_every_coil_at_its_frequency():
+    """The voltage limit's bound (a V / sqrt(R^2 + (2 pi f L)^2): 34 A m^2 at 10 Hz, 31 at 11.5 Hz): no
+    active coil asks more than the bound at its own frequency, the prediction is still the sum of the
+    coils' wrenches, and the answer is never worse than the one-coil allocation under the same bound."""
+    def bound(freqs):
+        return 4.94 * 24.0 / np.sqrt(1.5**2 + (2 * np.pi * np.asarray(freqs, dtype=float) * 0.05) ** 2)
+    rng = np.random.default_rng(61)
+    several = 0
+    for p, w_des in requests(rng, 24):
+        result = allocate_multi(p, w_des, COILS, R, SIGMA, BAND, M_MAX, PLANAR, m_max_at=bound)
+        check(result, p, w_des, PLANAR)
+        on = result.active
+        assert np.all(result.commands[on, 0] <= bound(result.commands[on, 4]) * (1 + 1e-12))
+        one = allocate(p, w_des, COILS, R, SIGMA, BAND[1], M_MAX, PLANAR, freq_bounds_hz=BAND, m_max_at=bound)
+        met = (1e-6 * np.linalg.norm(np.sqrt(PLANAR) * w_des)) ** 2  # both met to the Newton tolerance
+        assert result.residual <= one.residual * (1 + 1e-9) + met
+        several += len(on) > 1
+    assert several >= 6

@@ -176,3 +176,21 @@ def test_infeasible_request_is_scaled_along_its_direction():
 def test_bad_options(options, match):
     with pytest.raises(ValueError, match=match):
         make(**options)
+
+
+def test_a_strength_bound_over_frequency_bounds_the_band_allocators():
+    """m_max_at (the coils' voltage limit: falling with f) for the allocators that choose the frequency:
+    every active coil within the bound at its frequency, for requests beyond the coils; an m_max_at that
+    is not positive over the band is refused."""
+    def bound(freqs):
+        return 4.94 * 24.0 / np.sqrt(1.5**2 + (2 * np.pi * np.asarray(freqs, dtype=float) * 0.05) ** 2)
+    rng = np.random.default_rng(8)
+    for options in (dict(method="multi_coil"), dict(choose_frequency=True)):
+        allocator = make(**options, freq_bounds_hz=BAND, m_max_at=bound, scale_infeasible=True)
+        for _ in range(5):
+            state = np.array([*rng.uniform(-0.05, 0.05, size=2), 0.0, 0, 0, 0])
+            commands, _ = update(allocator, rng.normal(size=6) * np.array([0, 0, 3e-6, 3e-4, 3e-4, 0]), state)
+            on = commands[:, 0] > 0
+            assert np.any(on) and np.all(commands[on, 0] <= bound(commands[on, 4]) * (1 + 1e-12))
+    with pytest.raises(ValueError, match="m_max_at"):
+        make(choose_frequency=True, freq_bounds_hz=BAND, m_max_at=lambda f: np.zeros(np.shape(f)))
