@@ -224,7 +224,7 @@ class ControllerConfig:
     coils are off (by the allocator or the operator), integrating only while the error is within
     ``integral_band`` ([m, rad], default [2e-3, 0.035]) and the rate error within ``integral_rate_band``
     ([m/s, rad/s], default [1e-4, 0.01]: steady tracking, not a raft catching up), and contributing at most
-    ``integral_max_acceleration`` ([m/s^2, rad/s^2], default [5e-5, 1e-3], times the believed mass and
+    ``integral_max_acceleration`` ([m/s^2, rad/s^2], default [1e-4, 5e-3], times the believed mass and
     inertia). ``switch_margin`` (default 0.05; null: none): hysteresis in the coil choice of the
     continuous and multi_coil allocators: the last step's coil is kept unless another coil's relative
     residual is lower by more than this. ``choose_frequency`` (default false): the continuous (one-coil)
@@ -246,7 +246,7 @@ class ControllerConfig:
     feed_forward_drag: bool = True
     drag: Optional[DragConfig] = None
     integral_bandwidth: float = 0.05
-    integral_max_acceleration: List[float] = field(default_factory=lambda: [5.0e-5, 1.0e-3])
+    integral_max_acceleration: List[float] = field(default_factory=lambda: [1.0e-4, 5.0e-3])
     integral_band: List[float] = field(default_factory=lambda: [2.0e-3, 0.035])
     integral_rate_band: List[float] = field(default_factory=lambda: [1.0e-4, 0.01])
     switch_margin: Optional[float] = 0.05

@@ -131,7 +131,7 @@ def test_controller_keys_defaults_and_checks():
     assert (c.feed_forward_drag, c.integral_bandwidth, c.switch_margin, c.scale_infeasible, c.choose_frequency) == (
         True, 0.05, 0.05, True, False)
     assert (c.position_bandwidth, c.yaw_bandwidth, c.drag) == (0.15, 0.3, None)
-    assert c.integral_max_acceleration == [5e-5, 1e-3] and c.integral_band == [2e-3, 0.035]
+    assert c.integral_max_acceleration == [1e-4, 5e-3] and c.integral_band == [2e-3, 0.035]
     assert c.integral_rate_band == [1e-4, 0.01]
     paper = load_scenario(square, "SquareCopperPaperController").controller
     assert (paper.feed_forward_drag, paper.integral_bandwidth, paper.switch_margin, paper.scale_infeasible) == (

@@ -160,7 +160,7 @@ class WrenchController(LeafSystem):
     """
 
     def __init__(self, trajectory, period, density, position_bandwidth=0.15, yaw_bandwidth=0.3,
-                 damping_ratio=1.0, *, drag=None, integral_bandwidth=0.0, integral_max_acceleration=(5e-5, 1e-3),
+                 damping_ratio=1.0, *, drag=None, integral_bandwidth=0.0, integral_max_acceleration=(1e-4, 5e-3),
                  integral_band=(2e-3, 0.035), max_staleness=0.5, integral_rate_band=(np.inf, np.inf)):
         super().__init__()
         check_positives(period=period, density=density, position_bandwidth=position_bandwidth,
