@@ -40,6 +40,7 @@ from drake_eddy.rig import (
     MARKER_ID,
     MARKER_SIDE_M,
     allocator_m_max,
+    allocator_m_max_at,
     coil_positions,
     controller_belief,
     object_height,
@@ -153,13 +154,15 @@ def MakeControlStack(scenario):
         trajectory, config.period, density, config.position_bandwidth, config.yaw_bandwidth, config.damping_ratio,
         drag=drag_coefficients(believed_drag) if config.feed_forward_drag else None,
         integral_bandwidth=config.integral_bandwidth, integral_max_acceleration=config.integral_max_acceleration,
-        integral_band=config.integral_band, max_staleness=config.max_staleness))
+        integral_band=config.integral_band, max_staleness=config.max_staleness,
+        integral_rate_band=config.integral_rate_band))
     allocator = builder.AddNamedSystem("allocator", Allocator(
         coils, rig.freq_hz, allocator_m_max(rig), allocation_weights(config), object_z, config.period,
         method=config.allocator, max_staleness=config.max_staleness, offset=0.5 * config.period,
         canonical=load_canonical_model(config.canonical_model) if config.canonical_model else None,
         freq_bounds_hz=rig.freq_bounds_hz, choose_frequency=config.choose_frequency,
-        switch_margin=config.switch_margin, scale_infeasible=config.scale_infeasible))
+        switch_margin=config.switch_margin, scale_infeasible=config.scale_infeasible,
+        m_max_at=allocator_m_max_at(rig)))
 
     for system in (controller, allocator):
         builder.Connect(smoother.GetOutputPort("estimated_state"), system.GetInputPort("estimated_state"))
