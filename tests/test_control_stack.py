@@ -106,12 +106,12 @@ def test_square_copper_tracks_with_bounded_error(square_runs):
     assert tracking["coil_switches_per_minute"] < 3  # 130 per minute without hysteresis
 
 
-# SquareCopper's first 320 s on seed 0 before the performance work of issue 17 (main at 0196eca: its
-# BuildExperiment run 320 s, analysis.summarize of the logs); and how far seeds 1, 2 and 3 (other draws of the
-# same sensor noise, 0.2 mm and 2 mrad per frame) moved these errors from seed 0's there: the largest change
-# the noise alone makes.
-REFERENCE_TRACKING = {"position_error_mean_m": 1.0809927736113643e-04, "position_error_max_m": 7.619600244434423e-04,
-                      "heading_error_mean_rad": 6.558110491759219e-04}
+# SquareCopper's first 320 s on seed 0 before the performance work of issue 17 (main at 51595bc, with issue
+# 15's final controller: run_experiment of 320 s, the summary's tracking section); and how far seeds 1, 2 and
+# 3 (other draws of the same sensor noise, 0.2 mm and 2 mrad per frame) moved these errors from seed 0's
+# there: the largest change the noise alone makes.
+REFERENCE_TRACKING = {"position_error_mean_m": 9.014775268933373e-05, "position_error_max_m": 6.583709020423161e-04,
+                      "heading_error_mean_rad": 6.697206633481618e-04}
 NOISE_SPREAD = {"position_error_mean_m": 5.54e-06, "position_error_max_m": 5.07e-05,
                 "heading_error_mean_rad": 4.77e-05}
 

@@ -255,7 +255,19 @@ def test_a_canonical_model_passed_in_is_used_as_the_default_one():
     for p, w_des in requests(rng, 4):
         a = allocate_multi(p, w_des, COILS, R, SIGMA, BAND, M_MAX, PLANAR)
         b = allocate_multi(p, w_des, COILS, R, SIGMA, BAND, M_MAX, PLANAR, canonical=canonical_values)
-        np.testing.assert_allclose(a.commands, b.commands, rtol=1e-9, atol=1e-12)
+        # Equal wrenches: a request met exactly has many exact solutions, and the last bit of the model's
+        # values (the default path skips the argument checks) may pick another of them.
+        scale = np.linalg.norm(np.sqrt(PLANAR) * w_des)
+        np.testing.assert_allclose(np.sqrt(PLANAR) * a.wrench, np.sqrt(PLANAR) * b.wrench, rtol=0, atol=1e-7 * scale)
+    # ... and a model passed in is the one used: a halved one needs stronger dipoles for the same request.
+    p, w_des = next(requests(np.random.default_rng(6), 1))
+
+    def halved(*args):
+        return canonical_values(*args)._replace(**{k: 0.5 * v for k, v in canonical_values(*args)._asdict().items()})
+
+    full = allocate_multi(p, w_des, COILS, R, SIGMA, BAND, M_MAX, PLANAR)
+    half = allocate_multi(p, w_des, COILS, R, SIGMA, BAND, M_MAX, PLANAR, canonical=halved)
+    assert np.sum(half.commands[:, 0] ** 2) == pytest.approx(2.0 * np.sum(full.commands[:, 0] ** 2), rel=1e-6)
 
 
 def test_one_coil_while_it_meets_the_request_then_several_scaled_to_their_authority():
