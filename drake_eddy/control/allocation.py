@@ -51,7 +51,11 @@ import numpy as np
 
 from drake_eddy.control import _kernels
 from drake_eddy.physics.dipole import check_finite, check_nonnegative, check_vector3, rotation_basis
-from drake_eddy.physics.wrench_model import canonical_values_from_beta, continuous_wrench_from_canonical, polarizability
+from drake_eddy.physics.wrench_model import (
+    canonical_values_unchecked,
+    continuous_wrench_from_canonical,
+    polarizability,
+)
 
 PLANAR_WEIGHTS = np.array([0.0, 0.0, 1.0, 1.0, 1.0, 0.0])
 """Weights selecting the planar rig's (tau_z, f_x, f_y); scale tau_z against the forces as needed."""
@@ -123,14 +127,14 @@ def _polarizability(freq_hz, radius, conductivity):
 def _unit_canonical(p, radius, conductivity, freq_hz, canonical):
     """(n (N, 3), canonical values at M = 1, each (F, N)) for the coil offsets p (N, 3) and the
     frequencies ``freq_hz`` (F,) (or a scalar: F = 1)."""
-    rho = np.linalg.norm(p, axis=-1)
-    if np.any(rho == 0):
+    rho = np.sqrt(np.einsum("ij,ij->i", p, p))
+    if not rho.all():
         raise ValueError("p_W coincides with a coil position")
     freq = np.asarray(freq_hz, dtype=float).reshape(-1, 1)
     if canonical is None:
-        radius = check_nonnegative("radius", radius)
-        beta = np.array([_polarizability(f, float(radius), float(conductivity)) for f in freq[:, 0]])
-        values = canonical_values_from_beta(rho, 1.0, radius, beta[:, None])
+        radius = float(check_nonnegative("radius", radius))
+        beta = np.array([_polarizability(f, radius, float(conductivity)) for f in freq[:, 0].tolist()])
+        values = canonical_values_unchecked(rho, 1.0, radius, beta[:, None])  # rho > 0, radius >= 0 checked
     else:
         values = canonical(rho, 1.0, freq, radius, conductivity)
     shape = (len(freq), len(rho))
@@ -332,7 +336,8 @@ def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, w
     bounds = _strength_bounds(m_max, m_max_at, freqs)  # (F,)
     problem = _Problem(n, _scaled(c, (bounds / m_max) ** 2), w_des, weights, m_max)  # subproblems (F, N)
     num_usable = len(usable)
-    starts = _starts(problem.take(ref * num_usable + np.arange(num_usable)))
+    one_frequency = len(freqs) == 1  # (then the reference's subproblems are the whole problem)
+    starts = _starts(problem if one_frequency else problem.take(ref * num_usable + np.arange(num_usable)))
     if starts is None:  # no coil can push towards w_des: switch off
         return _off(nothing, float(freqs[ref]))
     coil_of, _, w0 = starts
@@ -341,11 +346,15 @@ def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, w
         first = np.argsort(coil_of != preferred[0], kind="stable")
         coil_of, w0 = coil_of[first], w0[first]
     # Every start at every candidate frequency (the reference first, so that ties keep it).
-    order = np.concatenate([[ref], np.delete(np.arange(len(freqs)), ref)])
-    index = (order[:, None] * num_usable + coil_of[None, :]).reshape(-1)
+    if one_frequency:
+        index, starts_w = coil_of, w0
+    else:
+        order = np.concatenate([[ref], np.delete(np.arange(len(freqs)), ref)])
+        index = (order[:, None] * num_usable + coil_of[None, :]).reshape(-1)
+        starts_w = np.tile(w0, (len(order), 1))
     sub = problem.take(index)
-    s, w, cost, iterations = _kernels.newton(sub.g0, sub.linear, sub.e, sub.n, sub.d,
-                                             np.tile(w0, (len(order), 1)), max_iterations, tolerance)
+    s, w, cost, iterations = _kernels.newton(sub.g0, sub.linear, sub.e, sub.n, sub.d, starts_w, max_iterations,
+                                             tolerance)
     best = int(np.argmin(cost))
     if len(preferred):
         mine = np.flatnonzero(index % num_usable == preferred[0])

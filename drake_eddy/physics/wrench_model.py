@@ -35,6 +35,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from drake_eddy.physics import _kernels
 from drake_eddy.physics.dipole import (
     MU0,
     check_finite,
@@ -172,8 +173,12 @@ def canonical_values_from_beta(rho, dipole_strength, radius, beta):
     if np.any(rho == 0):
         raise ValueError("rho must be > 0 (the sphere cannot sit at the dipole)")
     m = check_nonnegative("dipole_strength", dipole_strength)
-    r = np.asarray(radius, dtype=float)
-    beta = np.asarray(beta, dtype=complex)
+    return canonical_values_unchecked(rho, m, np.asarray(radius, dtype=float), np.asarray(beta, dtype=complex))
+
+
+def canonical_values_unchecked(rho, m, r, beta):
+    """``canonical_values_from_beta`` without argument checks (float arrays, rho > 0, m >= 0; complex
+    beta), for a caller that validated them (the allocator, every control step)."""
     t0 = MU0 * m**2 * r**3 / rho**6
     f0 = t0 / rho
     repulsion = -3.0 * beta.real / (8.0 * np.pi) * f0
@@ -239,8 +244,23 @@ def sphere_moment_function(r, sigma, angular_velocity=None):
 def induced_dipole_wrench_unchecked(p, axes, m, f, r, sigma, phases, angular_velocity=None):
     """``induced_dipole_wrench_multi`` without argument checks, for a caller that validated its inputs
     (float arrays; p nonzero, axes nonzero, m, f, r, sigma >= 0, phases finite, angular_velocity finite
-    (..., 3) or None): the simulator's per-step path."""
+    (..., 3) or None): the simulator's per-step path. One object (p (S, 3), scalar r and sigma, spin (3,)
+    or None) goes through the compiled form of the same model (``_kernels.truth_wrench``); batches through
+    ``induced_wrench`` with ``sphere_moment_function``."""
+    p, axes = np.asarray(p, dtype=float), np.asarray(axes, dtype=float)
+    spin = _NO_SPIN if angular_velocity is None else np.asarray(angular_velocity, dtype=float)
+    if p.ndim == 2 and axes.shape == p.shape and spin.shape == (3,) and np.ndim(r) == 0 and np.ndim(sigma) == 0:
+        rows = (len(p),)
+        m, f, phases = (np.ascontiguousarray(np.broadcast_to(x, rows) if np.shape(x) != rows else x, dtype=float)
+                        for x in (m, f, phases))
+        out = np.empty(6)
+        _kernels.truth_wrench(np.ascontiguousarray(p), np.ascontiguousarray(axes), m, f, phases, float(r), float(sigma),
+                              np.ascontiguousarray(spin), out)
+        return out
     return induced_wrench(p, axes, m, f, phases, sphere_moment_function(r, sigma, angular_velocity))
+
+
+_NO_SPIN = np.zeros(3)
 
 
 def source_field_phasors(p, axes, m, phases):
@@ -368,6 +388,9 @@ def continuous_wrench_from_canonical(n, axis, c, f_theta_correction=False):
     """
     n = np.asarray(n, dtype=float)
     w = np.asarray(axis, dtype=float)
+    values = (c.f_rho_0, c.f_rho_90, c.f_phi_90, c.tau_rho_0, c.tau_theta_90)
+    if n.shape == (3,) == w.shape and all(np.ndim(v) == 0 for v in values):
+        return _continuous_wrench_one(n.tolist(), w.tolist(), [float(v) for v in values], f_theta_correction)
     cos_t = (w[..., 0] * n[..., 0] + w[..., 1] * n[..., 1] + w[..., 2] * n[..., 2])[..., None]
     f0, f90 = np.asarray(c.f_rho_0)[..., None], np.asarray(c.f_rho_90)[..., None]
     t0, t90 = np.asarray(c.tau_rho_0)[..., None], np.asarray(c.tau_theta_90)[..., None]
@@ -380,6 +403,20 @@ def continuous_wrench_from_canonical(n, axis, c, f_theta_correction=False):
         # f_theta i_theta = -((f_rho_90 - f_rho_0)/6) sin(2 theta) i_theta = -((f90 - f0)/3) cos (cos n - w)
         out[..., 3:] -= (f90 - f0) / 3.0 * cos_t * (cos_t * n - w)
     return out
+
+
+def _continuous_wrench_one(n, w, c, f_theta_correction):
+    """``continuous_wrench_from_canonical`` of one direction and axis (lists of floats), the same operations
+    in Python floats (a single wrench costs numpy more in calls than in arithmetic)."""
+    f0, f90, f_phi, t0, t90 = c  # f_rho_0, f_rho_90, f_phi_90, tau_rho_0, tau_theta_90
+    cos_t = w[0] * n[0] + w[1] * n[1] + w[2] * n[2]
+    f_rho = 0.5 * (f0 - f90) * (2.0 * cos_t * cos_t - 1.0) + 0.5 * (f0 + f90)
+    cross = (w[1] * n[2] - w[2] * n[1], w[2] * n[0] - w[0] * n[2], w[0] * n[1] - w[1] * n[0])
+    torque = [(t0 + t90) * cos_t * n[i] - t90 * w[i] for i in range(3)]
+    force = [f_rho * n[i] + f_phi * cross[i] for i in range(3)]
+    if f_theta_correction:
+        force = [force[i] - (f90 - f0) / 3.0 * cos_t * (cos_t * n[i] - w[i]) for i in range(3)]
+    return np.array(torque + force)
 
 
 def continuous_wrench(p, axis, dipole_strength, freq_hz, radius, conductivity, canonical=None,

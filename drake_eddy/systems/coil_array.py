@@ -5,7 +5,7 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_eddy.physics.checks import check_positive, check_positives
 from drake_eddy.physics.coils import Omnimagnet
-from drake_eddy.signals import AXIS, COMMAND_SIZE, FREQ, STRENGTH, coil_rows, make_health
+from drake_eddy.signals import AXIS, COMMAND_SIZE, FREQ, STRENGTH, active_rows, coil_rows, make_health
 
 NOISE_STREAM = 0xC011
 """The first entry of the current noise's generator seed (keeps it apart from the other seeded draws)."""
@@ -22,13 +22,10 @@ def realisable_dipoles(commands, coils, m_max, max_freq_hz=np.inf):
     """
     commands = coil_rows(commands, len(coils))
     out = np.zeros_like(commands)
-    for k, (command, coil) in enumerate(zip(commands, coils)):
-        m, axis, freq = command[STRENGTH], command[AXIS], command[FREQ]
-        norm = np.linalg.norm(axis)
-        if not (np.all(np.isfinite(command)) and m > 0 and norm > 0 and 0 <= freq <= max_freq_hz):
-            continue
-        axis = axis / norm
-        m = min(m, m_max, float(coil.max_rotating_dipole_strength(axis, freq)))
+    for k in np.flatnonzero(active_rows(commands) & (commands[:, FREQ] <= max_freq_hz)):
+        m, axis, freq = commands[k, STRENGTH], commands[k, AXIS], commands[k, FREQ]
+        axis = axis / np.sqrt(axis @ axis)
+        m = min(m, m_max, float(coils[k].max_rotating_dipole_strength(axis, freq)))
         out[k] = [m, *axis, freq]
     return out
 
@@ -95,7 +92,9 @@ class CoilArray(LeafSystem):
         self._noise = check_positive("current_noise_a", current_noise_a, allow_zero=True)
         self._seed = int(seed)
         size = COMMAND_SIZE * n
-        self.DeclareVectorInputPort("dipole_commands", size)
+        self._memo = {}  # realisable targets and unit mean-square currents: pure functions memoised, not state
+        self._no_derating, self._none_failed = np.ones(n), np.zeros(n, dtype=bool)
+        self._commands = self.DeclareVectorInputPort("dipole_commands", size)
         self._dipoles = self.DeclareDiscreteState(size)
         ambient = thermal.ambient_c if thermal is not None else 25.0
         # [temperatures (N, 3) deg C, over-temperature flags (N)]
@@ -120,18 +119,44 @@ class CoilArray(LeafSystem):
             failed[coil] |= start <= t < end
         return failed
 
+    def _realisable(self, command):
+        """``realisable_dipoles`` of ``command`` (5N,), memoised on the command's bytes (a pure function of
+        the command, which the controller changes a few times a second while this runs every period)."""
+        key = command.tobytes()
+        target = self._memo.get(key)
+        if target is None:
+            if len(self._memo) >= 64:
+                self._memo.clear()
+            target = self._memo[key] = realisable_dipoles(command, self._coils, self._m_max, self._max_freq_hz)
+        return target.copy()
+
+    def _unit_mean_square(self, k, axis):
+        """2 ``rotating_mean_square_currents`` (3,) [A^2] of coil k at unit strength about ``axis``,
+        memoised on the axis (M^2 / 2 times it is the mean square at strength M)."""
+        key = (k, axis.tobytes())
+        value = self._memo.get(key)
+        if value is None:
+            if len(self._memo) >= 64:
+                self._memo.clear()
+            value = self._memo[key] = 2.0 * self._coils[k].rotating_mean_square_currents(axis, 1.0)
+        return value
+
     def _update(self, context, discrete_state):
         n = len(self._coils)
-        command = self.get_input_port().Eval(context)
-        target = realisable_dipoles(command, self._coils, self._m_max, self._max_freq_hz)
+        target = self._realisable(self._commands.Eval(context))
         thermal = context.get_discrete_state(self._thermal_state).get_value()
         temperatures, over = thermal[:3 * n].reshape(n, 3), thermal[3 * n:] > 0.5
-        derating = np.ones(n)
-        if self._thermal is not None:
-            derating = np.where(over, 0.0, self._thermal.derating(temperatures.max(axis=1)))
+        any_over = over.any()
+        hottest = temperatures.max(axis=1)
+        derating = self._no_derating
+        # (below the warning temperature the derating is exactly 1: skipped)
+        if self._thermal is not None and (any_over or hottest.max() > self._thermal.warning_c):
+            derating = np.where(over, 0.0, self._thermal.derating(hottest))
             target[:, STRENGTH] *= derating
-        failed = self.failed(context.get_time())
-        target[failed | over] = 0.0
+        failed = self.failed(context.get_time()) if self._failures else self._none_failed
+        off = failed | over
+        if off.any():
+            target[off] = 0.0
         if self._tau > 0:
             previous = context.get_discrete_state(self._dipoles).get_value().reshape(target.shape)
             target[:, STRENGTH] /= np.sqrt(1.0 + (2.0 * np.pi * target[:, FREQ] * self._tau) ** 2)
@@ -145,14 +170,17 @@ class CoilArray(LeafSystem):
         if self._thermal is not None:  # heat over the coming period with the currents now realised
             mean_square = np.zeros((n, 3))
             for k in np.flatnonzero(target[:, STRENGTH] > 0):
-                mean_square[k] = self._coils[k].rotating_mean_square_currents(target[k, AXIS], target[k, STRENGTH])
+                # = rotating_mean_square_currents(axis, M): M^2 (a_k^2 + b_k^2) / 2
+                mean_square[k] = 0.5 * target[k, STRENGTH] ** 2 * self._unit_mean_square(k, target[k, AXIS])
             temperatures = self._thermal.step(temperatures, self._thermal.power(mean_square), self._period)
-            over = self._thermal.update_faults(over, temperatures.max(axis=1))
+            hottest = temperatures.max(axis=1)
+            if any_over or hottest.max() >= self._thermal.limit_c:  # (else no coil faults: skipped)
+                over = self._thermal.update_faults(over, hottest)
         discrete_state.get_mutable_vector(self._dipoles).set_value(target.reshape(-1))
-        discrete_state.get_mutable_vector(self._thermal_state).set_value(
-            np.concatenate([temperatures.reshape(-1), over.astype(float)]))
-        discrete_state.get_mutable_vector(self._health).set_value(
-            make_health(~(failed | over), derating, temperatures.max(axis=1)))
+        thermal = np.empty(4 * n)
+        thermal[:3 * n], thermal[3 * n:] = temperatures.reshape(-1), over
+        discrete_state.get_mutable_vector(self._thermal_state).set_value(thermal)
+        discrete_state.get_mutable_vector(self._health).set_value(make_health(~(failed | over), derating, hottest))
 
     def _add_current_noise(self, rows, t):
         rng = np.random.default_rng([NOISE_STREAM, self._seed, int(round(t / self._period))])

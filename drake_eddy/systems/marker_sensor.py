@@ -6,9 +6,10 @@ from pydrake.common.value import Value
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from drake_eddy.physics.geometry import exp_rotation, matrix_of_quaternion, quaternion_of_matrix, rotation_vector
+from drake_eddy.physics import _kernels
 from drake_eddy.signals import MarkerMeasurement, invalid_measurement, make_measurement
 
+_NO_DRAWS, _NO_MEMORY = np.zeros(0), np.full(8, -np.inf)
 JITTER_STREAM = 0x5717
 """The first entry of the stamp jitter's generator seed (an ideal sensor's and the camera estimator's)."""
 
@@ -41,11 +42,15 @@ class MarkerSensor(LeafSystem):
     ``stamp_jitter_s`` [s]: exposure jitter, the frame's stamp t_capture in error against the time whose
     pose it shows by N(0, ``stamp_jitter_s``^2), clipped to +-half a period (from a generator seeded
     with (JITTER_STREAM, ``seed``, frame), so the other draws are those without jitter).
+    ``truth_output``: also an output port ``truth_measurement`` (9), the same frames without noise,
+    dropouts, blackouts or jitter (valid from the first frame, stamped with the frame's time): what a
+    second, noise-free MarkerSensor would give, from the same samples of the plant (one system instead
+    of two reading and interpolating the same poses).
     """
 
     def __init__(self, body_index, X_BM=RigidTransform(), rate_hz=30.0, position_noise_m=0.0,
                  rotation_noise_rad=0.0, dropout_probability=0.0, seed=0, planar=False, plant_time_step=None,
-                 blackouts=(), stamp_jitter_s=0.0):
+                 blackouts=(), stamp_jitter_s=0.0, truth_output=False):
         super().__init__()
         for name, value in (("position_noise_m", position_noise_m), ("rotation_noise_rad", rotation_noise_rad)):
             if not (np.isfinite(value) and value >= 0):
@@ -63,6 +68,7 @@ class MarkerSensor(LeafSystem):
         self._sigma_r = float(rotation_noise_rad)
         self._dropout = float(dropout_probability)
         self._seed = int(seed)
+        self._random = self._sigma_p > 0 or self._sigma_r > 0 or self._dropout > 0
         if not (np.isfinite(stamp_jitter_s) and stamp_jitter_s >= 0):
             raise ValueError(f"stamp_jitter_s must be finite and >= 0, got {stamp_jitter_s!r}")
         self._jitter = float(stamp_jitter_s)
@@ -71,46 +77,57 @@ class MarkerSensor(LeafSystem):
         self._poses = self.DeclareAbstractInputPort("body_poses", Value[List[RigidTransform]]())
         self._state = self.DeclareDiscreteState(invalid_measurement())
         self.DeclareStateOutputPort("measurement", self._state)
+        self._truth = None
+        if truth_output:
+            self._truth = self.DeclareDiscreteState(invalid_measurement())
+            self.DeclareStateOutputPort("truth_measurement", self._truth)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self._step = None if plant_time_step is None else float(plant_time_step)
         if self._step is not None:  # [t_m (-inf: none yet), p_WM (3), quaternion (4)] at the last plant step
             self._at_step = self.DeclareDiscreteState(np.array([-np.inf, 0, 0, 0, 1, 0, 0, 0]))
             self.DeclarePeriodicDiscreteUpdateEvent(self._step, 0.0, self._sample_step)
 
-    def _marker_pose(self, context):
-        """(p_WM (3,), R_WM (3, 3)) now; with a plant step, interpolated to the current time."""
+    def _frame(self, context, draws=_NO_DRAWS):
+        """(truth, measured), each (7,) [p_WM (3), q_WM (4)]: the pose at the current time (interpolated
+        from the last plant step with a plant step) and the same with the noise of ``draws`` (6,) [rotation
+        (3), position (3)] standard normals (empty: none). physics._kernels.marker_frame."""
         X_WM = self._poses.Eval(context)[self._body_index].multiply(self._X_BM)
-        p, R = X_WM.translation(), X_WM.rotation().matrix()
-        if self._step is None:
-            return p, R
-        t_m, *memory = context.get_discrete_state(self._at_step).get_value()
-        if not np.isfinite(t_m):
-            return p, R
-        s = float(np.clip((context.get_time() - t_m) / self._step, 0.0, 1.0))
-        p_m, R_m = np.array(memory[:3]), matrix_of_quaternion(memory[3:])
-        return p_m + s * (p - p_m), exp_rotation(s * rotation_vector(R @ R_m.T)) @ R_m
+        memory = context.get_discrete_state(self._at_step).get_value() if self._step is not None else _NO_MEMORY
+        truth, measured = np.empty(7), np.empty(7)
+        _kernels.marker_frame(X_WM.translation(), X_WM.rotation().ToQuaternion().wxyz(), memory, context.get_time(),
+                              self._step or 0.0, draws, self._sigma_p, self._sigma_r, self._rotation_axes, truth,
+                              measured)
+        return truth, measured
 
     def _sample_step(self, context, discrete_state):
         X_WM = self._poses.Eval(context)[self._body_index].multiply(self._X_BM)
-        discrete_state.get_mutable_vector(self._at_step).set_value(
-            [context.get_time(), *X_WM.translation(), *quaternion_of_matrix(X_WM.rotation().matrix())])
+        memory = np.empty(8)
+        memory[0], memory[1:4] = context.get_time(), X_WM.translation()
+        memory[4:] = X_WM.rotation().ToQuaternion().wxyz()
+        discrete_state.get_mutable_vector(self._at_step).set_value(memory)
 
     def _update(self, context, discrete_state):
         t = context.get_time()
         frame = int(round(t / self._period))
-        rng = np.random.default_rng([self._seed, frame])
         out = discrete_state.get_mutable_vector(self._state)
-        blacked_out = any(start <= t < end for start, end in self._blackouts)
-        if rng.uniform() < self._dropout or blacked_out:
+        lost = any(start <= t < end for start, end in self._blackouts)
+        # Frame k's draws (a noise-free sensor without dropouts needs none): dropout, rotation, position.
+        rng = np.random.default_rng([self._seed, frame]) if self._random else None
+        if rng is not None:
+            lost = rng.uniform() < self._dropout or lost
+        if self._truth is not None or not lost:
+            # the rotation draws, then the position draws (one call: the same stream as two of 3)
+            draws = rng.standard_normal(6) if rng is not None and not lost else _NO_DRAWS
+            truth, measured = self._frame(context, draws)
+        if self._truth is not None:
+            discrete_state.get_mutable_vector(self._truth).set_value(make_measurement(True, t, truth[:3], truth[3:]))
+        if lost:
             lost = MarkerMeasurement(context.get_discrete_state(self._state).get_value().copy())
             lost.valid = 0.0
             out.set_value(lost[:])
             return
-        p_WM, R_WM = self._marker_pose(context)
-        R_WM = exp_rotation(self._sigma_r * self._rotation_axes * rng.standard_normal(3)) @ R_WM
-        p_WM = p_WM + self._sigma_p * rng.standard_normal(3)
         stamp = t
         if self._jitter > 0:
             draw = np.random.default_rng([JITTER_STREAM, self._seed, frame]).standard_normal()
             stamp = t + float(np.clip(self._jitter * draw, -0.5 * self._period, 0.5 * self._period))
-        out.set_value(make_measurement(True, stamp, p_WM, quaternion_of_matrix(R_WM)))
+        out.set_value(make_measurement(True, stamp, measured[:3], measured[3:]))

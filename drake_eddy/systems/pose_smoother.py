@@ -1,20 +1,17 @@
 """PoseSmoother: marker measurements to the object's planar pose and velocity (Kalman filter)."""
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from drake_eddy.control import _filter_kernels
 from drake_eddy.physics.checks import check_positives
-from drake_eddy.physics.geometry import wrap_angle, yaw_of
 from drake_eddy.signals import (
-    MEASUREMENT_POSITION,
     MEASUREMENT_SIZE,
     PLANAR_POSE,
     PLANAR_VELOCITY,
     STATE_SIZE,
-    YAW,
-    MarkerMeasurement,
-    measurement_rotation,
-    measurement_valid,
 )
 
 NEVER = 1e9  # staleness [s] before the first valid measurement
@@ -51,6 +48,10 @@ def kalman_update(P, innovation, H, R):
     return K @ innovation, 0.5 * (P + P.T)
 
 
+_X, _T_FUSED = slice(0, 6), 42  # the posterior state: [PlanarState (6), covariance (36), time of the posterior]
+_P = slice(6, 42)
+
+
 class PoseSmoother(LeafSystem):
     """A constant-velocity Kalman filter on the planar pose (x, y, yaw) of the object.
 
@@ -76,7 +77,10 @@ class PoseSmoother(LeafSystem):
 
     Model: white-noise acceleration of spectral density ``acceleration_noise`` [m^2 s^-3] (and
     ``yaw_acceleration_noise`` [rad^2 s^-3]); measurement noise ``position_noise_m`` [m] and
-    ``yaw_noise_rad`` [rad]. Looks for a new frame every ``period`` [s]. (Re)initialisation: the pose from
+    ``yaw_noise_rad`` [rad]. Looks for a new frame every ``period`` [s]. All these covariances are
+    diagonal, so x, y and yaw never couple: the covariance stays three 2x2 blocks (pose, rate) and each
+    step of the matrix filter is done in closed form per block, compiled (control._filter_kernels; the same
+    numbers as the matrix steps, to rounding). (Re)initialisation: the pose from
     the frame and the velocity unknown, zero with standard deviations ``max_speed`` [m/s] and
     ``max_yaw_rate`` [rad/s], the largest physical rates, so the next frame fixes the velocity (a
     two-point start) whatever the raft does: a raft already turning fast is locked onto at once. (With
@@ -101,15 +105,16 @@ class PoseSmoother(LeafSystem):
                         max_acceleration=max_acceleration, max_yaw_acceleration=max_yaw_acceleration)
         self._p_MBo = np.asarray(p_MBo, dtype=float).reshape(3)
         self._R = np.diag([position_noise_m**2, position_noise_m**2, yaw_noise_rad**2])
-        self._q = np.array([acceleration_noise, acceleration_noise, yaw_acceleration_noise])
-        self._initial_rate_variance = np.array([max_speed**2, max_speed**2, max_yaw_rate**2])
-        self._max_acceleration = np.array([max_acceleration, max_acceleration, max_yaw_acceleration])
+        self._r = np.diag(self._R).copy()  # per coordinate [x, y, yaw]
+        self._q = np.array([acceleration_noise, acceleration_noise, yaw_acceleration_noise], dtype=float)
+        self._initial_rate_variance = np.array([max_speed**2, max_speed**2, max_yaw_rate**2], dtype=float)
+        self._max_acceleration = np.array([max_acceleration, max_acceleration, max_yaw_acceleration], dtype=float)
         self._gate, self._reacquire_after = float(gate), float(reacquire_after)
         self._measurement = self.DeclareVectorInputPort("measurement", MEASUREMENT_SIZE)
-        self._estimate = self.DeclareDiscreteState(STATE_SIZE)
-        self._covariance = self.DeclareDiscreteState(np.eye(STATE_SIZE).reshape(-1))
-        # the capture time of the last fused frame: the time of the posterior (-inf: none yet)
-        self._time = self.DeclareDiscreteState(np.array([-np.inf]))
+        # One state group (read and written once per update): [x (6), P (36, row-major), the capture time of
+        # the last fused frame, the time of the posterior (-inf: none yet)]
+        self._posterior = self.DeclareDiscreteState(np.concatenate([np.zeros(STATE_SIZE),
+                                                                    np.eye(STATE_SIZE).reshape(-1), [-np.inf]]))
         self.DeclareVectorOutputPort("estimated_state", STATE_SIZE, self._calc_estimate,
                                      prerequisites_of_calc={self.time_ticket(), self.xd_ticket()})
         self.DeclareVectorOutputPort("staleness", 1, self._calc_staleness,
@@ -119,52 +124,26 @@ class PoseSmoother(LeafSystem):
     def posterior(self, context):
         """(x (6,) PlanarState, P (6, 6), t [s]): the filter's estimate and covariance at the capture
         time t of the last fused frame (t = -inf before the first)."""
-        x = context.get_discrete_state(self._estimate).get_value().copy()
-        P = context.get_discrete_state(self._covariance).get_value().reshape(STATE_SIZE, STATE_SIZE).copy()
-        return x, P, float(context.get_discrete_state(self._time).get_value()[0])
+        posterior = context.get_discrete_state(self._posterior).get_value()
+        return (posterior[_X].copy(), posterior[_P].reshape(STATE_SIZE, STATE_SIZE).copy(),
+                float(posterior[_T_FUSED]))
 
     def _update(self, context, discrete_state):
-        measurement = self._measurement.Eval(context)
-        x, P, t_fused = self.posterior(context)
-        t_capture = MarkerMeasurement(measurement).t_capture
-        if not measurement_valid(measurement) or not t_capture > t_fused:
-            return  # nothing new: the posterior stays where it is
-        R_WM = measurement_rotation(measurement)
-        z = np.array([*(measurement[MEASUREMENT_POSITION] + R_WM @ self._p_MBo)[:2], yaw_of(R_WM)])
-        first = not np.isfinite(t_fused)
-        gap = t_capture - t_fused
-        if not first:  # predict to the frame's capture time
-            F, Q = constant_velocity_prediction(3, gap, self._q)
-            x, P = F @ x, F @ P @ F.T + Q
-        innovation = z - x[PLANAR_POSE]
-        innovation[2] = wrap_angle(innovation[2])  # yaw: the short way round, x keeps unwrapped yaw
-        H = np.hstack([np.eye(3), np.zeros((3, 3))])
-        if first or gap > self._reacquire_after:  # (re)initialise
-            yaw = z[2] if first else x[YAW] + innovation[2]
-            x = np.array([z[0], z[1], yaw, 0.0, 0.0, 0.0])  # PlanarState; the rates unknown
-            P = np.diag([*np.diag(self._R), *self._initial_rate_variance])
-        else:
-            if not self._within_gate(innovation, P, H):
-                P = P + unknown_acceleration_covariance(3, gap, self._max_acceleration)
-                if not self._within_gate(innovation, P, H):
-                    return  # an outlier, skipped
-            correction, P = kalman_update(P, innovation, H, self._R)
-            x = x + correction
-        discrete_state.get_mutable_vector(self._estimate).set_value(x)
-        discrete_state.get_mutable_vector(self._covariance).set_value(P.reshape(-1))
-        discrete_state.get_mutable_vector(self._time).set_value([t_capture])
-
-    def _within_gate(self, innovation, P, H):
-        S = H @ P @ H.T + self._R
-        return innovation @ np.linalg.solve(S, innovation) <= self._gate
+        posterior = context.get_discrete_state(self._posterior).get_value()
+        out = np.empty(len(posterior))
+        if _filter_kernels.planar_filter_step(self._measurement.Eval(context), posterior, self._p_MBo, self._q,
+                                              self._r, self._initial_rate_variance, self._max_acceleration,
+                                              self._gate, self._reacquire_after, out):
+            discrete_state.get_mutable_vector(self._posterior).set_value(out)
 
     def _calc_estimate(self, context, output):
         # The posterior, predicted from its capture time to the current time (constant velocity).
-        x, _, t_fused = self.posterior(context)
-        if np.isfinite(t_fused):
+        posterior = context.get_discrete_state(self._posterior).get_value()
+        x, t_fused = posterior[_X].copy(), posterior[_T_FUSED]
+        if math.isfinite(t_fused):
             x[PLANAR_POSE] += x[PLANAR_VELOCITY] * max(context.get_time() - t_fused, 0.0)
         output.SetFromVector(x)
 
     def _calc_staleness(self, context, output):
-        t_fused = context.get_discrete_state(self._time).get_value()[0]
-        output.SetFromVector([context.get_time() - t_fused if np.isfinite(t_fused) else NEVER])
+        t_fused = context.get_discrete_state(self._posterior).get_value()[_T_FUSED]
+        output.SetFromVector([context.get_time() - t_fused if math.isfinite(t_fused) else NEVER])
