@@ -388,7 +388,7 @@ def parse_seeds(text):
 
 
 def sweep_command(args):
-    from drake_eddy.sweep import grid, run_sweep
+    from drake_eddy.sweep import condition_table, grid, run_sweep
 
     try:
         seeds = parse_seeds(args.seeds)
@@ -399,6 +399,8 @@ def sweep_command(args):
     rows = run_sweep(grid(args.scenario_file, names, seeds, args.scenario_text), args.out, args.workers, args.dask)
     failed = [r for r in rows if r["status"] != "ok"]
     print(f"{len(rows)} trials in {args.out}/results.csv, {len(failed)} failed")
+    if len(failed) < len(rows):
+        print(condition_table(rows))
     return 0
 
 

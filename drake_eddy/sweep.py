@@ -11,6 +11,7 @@ on its definition: the same on processes and on Dask.
 
 import csv
 import hashlib
+import math
 import time
 import traceback
 from dataclasses import asdict, dataclass
@@ -133,3 +134,35 @@ def _run_dask(trials, out, address, workers, record):
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def condition_table(rows):
+    """A Markdown table of the "ok" rows per scenario (in the order they first appear): the trials, the mean
+    position and heading errors (mean over the trials and their min-max), the largest position error and
+    the coil switches a minute (means over the trials), and, for runs with an estimate, the final radius
+    and conductivity errors (mean of their magnitudes). Empty cells where a column has no value."""
+    names = list(dict.fromkeys(row["scenario_name"] for row in rows if row["status"] == "ok"))
+    lines = ["| scenario | trials | position error mean [mm] (min-max) | heading error mean [deg] (min-max) "
+             "| largest position error [mm] | coil switches /min | radius error final | conductivity error final |",
+             "|---|---|---|---|---|---|---|---|"]
+
+    def values(mine, key, scale=1.0):
+        return [float(r[key]) * scale for r in mine if r.get(key, "") not in ("", None)]
+
+    def spread(v, digits):
+        return f"{sum(v) / len(v):.{digits}f} ({min(v):.{digits}f}-{max(v):.{digits}f})" if v else ""
+
+    def mean(v, fmt):
+        return format(sum(v) / len(v), fmt) if v else ""
+
+    for name in names:
+        mine = [r for r in rows if r["scenario_name"] == name and r["status"] == "ok"]
+        heading = values(mine, "heading_error_mean_rad", math.degrees(1.0))
+        radius = [abs(v) for v in values(mine, "radius_error_final", 100.0)]
+        conductivity = [abs(v) for v in values(mine, "conductivity_error_final", 100.0)]
+        lines.append(f"| {name} | {len(mine)} | {spread(values(mine, 'position_error_mean_m', 1e3), 3)} "
+                     f"| {spread(heading, 3)} | {mean(values(mine, 'position_error_max_m', 1e3), '.3f')} "
+                     f"| {mean(values(mine, 'coil_switches_per_minute'), '.1f')} "
+                     f"| {mean(radius, '.2f') + ' %' if radius else ''} "
+                     f"| {mean(conductivity, '.2f') + ' %' if conductivity else ''} |")
+    return "\n".join(lines)

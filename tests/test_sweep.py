@@ -1,10 +1,11 @@
 """Sweeps: trials on processes and on a Dask LocalCluster give identical results per seed; a failing
 trial is recorded, not fatal; a rerun skips finished trials."""
 
+import numpy as np
 import pytest
 
 from drake_eddy import cli
-from drake_eddy.sweep import Trial, grid, read_results, run_sweep
+from drake_eddy.sweep import Trial, condition_table, grid, read_results, run_sweep
 
 SHORT = "duration: 8.0"
 
@@ -46,4 +47,24 @@ def test_rerun_skips_finished_trials(trials, tmp_path, capsys):
     assert by_id(rows)[trials[0].id] == first[0]
     assert cli.main(["sweep", "--scenario_names", "SquareCopper", "--seeds", "0-1", "--scenario_text", SHORT,
                      "--out", str(out), "--workers", "1"]) == 0
-    assert "2 trials" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "2 trials" in printed and "| SquareCopper | 2 |" in printed  # and the table per scenario
+
+
+def test_condition_table_of_known_rows():
+    """Per scenario the mean and min-max over its ok trials; failed trials and empty cells left out."""
+    def row(name, seed, position_mm, heading_deg, status="ok", radius=""):
+        return {"scenario_name": name, "seed": str(seed), "status": status,
+                "position_error_mean_m": str(position_mm * 1e-3), "position_error_max_m": str(4 * position_mm * 1e-3),
+                "heading_error_mean_rad": str(np.radians(heading_deg)), "coil_switches_per_minute": "2.0",
+                "radius_error_final": radius, "conductivity_error_final": ""}
+
+    rows = [row("B", 0, 0.1, 0.02), row("A", 0, 1.0, 0.5, radius="-0.01"), row("B", 1, 0.3, 0.04),
+            row("A", 1, 2.0, 0.7, radius="0.03"), row("B", 2, 9.0, 9.0, status="error")]
+    lines = condition_table(rows).splitlines()
+    assert len(lines) == 4 and lines[2].startswith("| B |") and lines[3].startswith("| A |")
+    b = [cell.strip() for cell in lines[2].split("|")[1:-1]]
+    assert b == ["B", "2", "0.200 (0.100-0.300)", "0.030 (0.020-0.040)", "0.800", "2.0", "", ""]
+    a = [cell.strip() for cell in lines[3].split("|")[1:-1]]
+    assert a[2:5] == ["1.500 (1.000-2.000)", "0.600 (0.500-0.700)", "6.000"] and a[6] == "2.00 %"
+    assert condition_table([row("C", 0, 1.0, 1.0, status="error")]).count("\n") == 1  # the header only
