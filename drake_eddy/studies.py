@@ -123,6 +123,11 @@ def ranking(results):
                                           + metrics[c]["conductivity_error"])), metrics
 
 
+def metrics_of(results, condition):
+    """condition_metrics of one condition of ``results``."""
+    return condition_metrics(results[condition])
+
+
 def verdict(results):
     """One line per noise level: the best condition (``ranking``) and where the paper's choice ranks."""
     lines = []
@@ -132,6 +137,9 @@ def verdict(results):
             continue
         cells = [(c.method, c.batch) for c in order]
         paper = cells.index(PAPER_CHOICE) + 1 if PAPER_CHOICE in cells else None
+        if not np.isfinite(metrics_of(results, order[0])["settled_s"]):
+            lines.append(f"{noise}: no condition keeps both within 2% to the end")
+            continue
         lines.append(f"{noise}: best {order[0].method} x {order[0].batch}; the paper's {PAPER_CHOICE[0]} x "
                      f"{PAPER_CHOICE[1]} ranks {paper} of {len(order)}")
     return "\n".join(lines)

@@ -69,6 +69,7 @@ def test_metrics_ranking_and_table_of_known_rows():
     table = studies.study_table(results).splitlines()
     assert len(table) == 5 and table[2].startswith("| gradient | 25 |") and "| never s |" in table[3]
     assert "ranks 2 of 3" in studies.verdict(results) and "best newton x 25" in studies.verdict(results)
+    assert studies.verdict({never: results[never]}).endswith("no condition keeps both within 2% to the end")
 
 
 def test_fig7_landscape_of_a_synthetic_sphere():
