@@ -11,6 +11,7 @@ from drake_eddy.control.spatial_tracking import MODE_HOLD, MODE_TRACK
 from drake_eddy.control.spatial_trajectories import Detumble, make_spatial_trajectory
 from drake_eddy.control.trajectories import make_trajectory
 from drake_eddy.physics.geometry import matrix_of_quaternion, wrap_angle, yaw_of_quaternions
+from drake_eddy.realism import true_object_offset_in_marker
 from drake_eddy.rig import initial_spatial_velocity, marker_object_offset, object_parameters
 from drake_eddy.signals import (
     FORCE,
@@ -29,8 +30,10 @@ _VALID = MarkerMeasurement.index("valid")
 
 def object_track(scenario, data):
     """(t, xy (T,2), yaw (T,)) of the true object centre from the logged true marker pose, from its
-    first frame on."""
-    p_MBo = marker_object_offset(scenario)
+    first frame on (the object where it truly hangs: off the raft's axis with realism's calibration
+    errors, realism.true_object_offset_in_marker)."""
+    p_MBo = (true_object_offset_in_marker(scenario) if scenario.raft.variant == "planar"
+             else marker_object_offset(scenario))  # the free object: its own frame
     rows = data["marker_pose"][data["marker_pose"][:, _VALID] > 0]
     xy = np.array([(row[MEASUREMENT_POSITION] + matrix_of_quaternion(row[MEASUREMENT_QUATERNION]) @ p_MBo)[:2]
                    for row in rows]).reshape(-1, 2)
@@ -95,6 +98,15 @@ def estimate_summary(scenario, data):
             "conductivity_time_to_2pct_s": _settled_time(t, np.abs(sigma_relative) <= 0.02, start)}
 
 
+def coil_switches(coil):
+    """The number of coil switches in a sequence of active coils (allocation info's ``coil`` per control
+    step, -1 when all are off): changes of the active coil between consecutive steps with a coil on (a
+    coil switching off and the same one on again is no switch)."""
+    on = np.asarray(coil, dtype=float)
+    on = on[on >= 0]
+    return int(np.count_nonzero(on[1:] != on[:-1]))
+
+
 def summarize(scenario, data, wall_time_s):
     """The run's summary (summary.json): the scenario's kind, times, the raft's motion, the largest
     eddy-current wrench and, in closed loop, the tracking errors, the allocator and the estimate."""
@@ -136,6 +148,10 @@ def summarize(scenario, data, wall_time_s):
             "heading_error_mean_rad": _finite_stat(np.mean, heading),
             "heading_error_max_rad": _finite_stat(np.max, heading),
             **orientation_summary(orientation),
+            # counted on the log samples (log_period <= 0.1 s: every step at the default 0.2 s control period)
+            "coil_switches_per_minute": coil_switches(info[:, AllocationInfo.index("coil")])
+            / (float(data["allocation_info_t"][-1] - data["allocation_info_t"][0]) / 60.0)
+            if len(info) > 1 else 0.0,
         }
         if has_detumble(scenario):
             summary["detumble"] = detumble_summary(scenario, data)

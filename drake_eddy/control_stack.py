@@ -15,6 +15,10 @@
   ``operator.reference_clock`` (signals.ReferenceClock: the clock by which the controller samples its
   trajectory).
 
+Inside, the controller also reads the smoother's ``staleness``, the allocator's last ``allocation_info``
+(both state outputs, so no algebraic loop) and the operator's stop: its integral action holds while the
+pose is stale or the coils are off (by the allocator or by the operator).
+
 On the free variant (``raft.variant: free``, the microgravity study) the stack is the 6-DOF one
 (``_MakeFreeControlStack``): FreePoseSmoother -> SpatialWrenchController -> SpatialAllocator (+
 SpatialAdaptiveEstimator), with the same ports, ``estimated_state`` and ``reference`` then 13
@@ -35,6 +39,8 @@ from drake_eddy.rig import (
     MARKER_DICTIONARY,
     MARKER_ID,
     MARKER_SIDE_M,
+    allocator_m_max,
+    allocator_m_max_at,
     coil_positions,
     controller_belief,
     object_height,
@@ -52,17 +58,24 @@ OPERATOR_STOP, OPERATOR_REFERENCE_CLOCK = "operator.stop", "operator.reference_c
 """The control stack's optional operator inputs (see the module docstring)."""
 
 
-def make_aruco_estimator(camera_config, planar=True, calibration_file=None):
+def make_aruco_estimator(camera_config, planar=True, calibration_file=None, latency_s=0.0, stamp_jitter_s=0.0,
+                         seed=0):
     """The ArucoEstimator for a Drake CameraConfig (intrinsics from its CameraInfo, no distortion, or
     from the OpenCV ``calibration_file``; the pose from its X_PB), reading each frame half a period
-    after the camera samples it; ``planar``: the marker floats flat at the raft's top face."""
+    after the camera samples it, or with the camera's ``latency_s`` [s] > 0 that long after
+    (realism.camera_delays) and stamping it with its capture time; ``stamp_jitter_s``: the stamps'
+    jitter (realism.camera.exposure_jitter_s, seeded by ``seed``); ``planar``: the marker floats flat at
+    the raft's top face."""
     from drake_eddy.perception.marker_pose import camera_model
+    from drake_eddy.realism import camera_delays
 
     camera = camera_model(camera_config, calibration_file, planar)
     period = 1.0 / camera.fps
+    _, offset, capture_delay = camera_delays(period, latency_s)
     return ArucoEstimator(camera.camera_matrix, camera.dist_coeffs, camera.X_WC, MARKER_SIDE_M, MARKER_DICTIONARY,
-                          MARKER_ID, period, offset=0.5 * period, capture_delay=0.5 * period,
-                          image_size=camera.image_size, plane_z=camera.plane_z)
+                          MARKER_ID, period, offset=offset, capture_delay=capture_delay,
+                          image_size=camera.image_size, plane_z=camera.plane_z, stamp_jitter_s=stamp_jitter_s,
+                          seed=seed)
 
 
 
@@ -83,6 +96,13 @@ def allocation_weights(controller_config):
     return weights
 
 
+def drag_coefficients(drag_config):
+    """The believed water drag (linear, quadratic, angular_linear, angular_quadratic) of a
+    scenario.DragConfig (physics.drag.drag_wrench's order)."""
+    d = drag_config
+    return (d.linear, d.quadratic, d.angular_linear, d.angular_quadratic)
+
+
 def MakeControlStack(scenario):
     """The control stack Diagram for ``scenario`` (which must have ``controller`` and ``trajectory``)."""
     config = scenario.controller
@@ -99,8 +119,10 @@ def MakeControlStack(scenario):
         p_MBo, period=1.0 / rate, position_noise_m=max(sensor.position_noise_m, 1e-5),
         yaw_noise_rad=max(sensor.rotation_noise_rad, 1e-4)))
     if camera:
+        realism = scenario.realism.camera
         estimator = builder.AddNamedSystem("aruco_estimator", make_aruco_estimator(
-            sensor.camera, planar=scenario.raft.variant == "planar", calibration_file=sensor.calibration_file))
+            sensor.camera, planar=scenario.raft.variant == "planar", calibration_file=sensor.calibration_file,
+            latency_s=realism.latency_s, stamp_jitter_s=realism.exposure_jitter_s, seed=scenario.seed))
         builder.Connect(estimator.GetOutputPort("measurement"), smoother.GetInputPort("measurement"))
         builder.ExportInput(estimator.GetInputPort("rgb_image"), contract.CAMERA_IMAGE)
         builder.ExportOutput(estimator.GetOutputPort("measurement"), "measurement")
@@ -111,12 +133,12 @@ def MakeControlStack(scenario):
     rig = scenario.rig
     coils = coil_positions(rig)
     object_z = object_height(scenario.object.shape)
+    believed_drag = config.drag if config.drag is not None else scenario.drag
     if config.adaptive is None:
         belief = builder.AddNamedSystem("object_belief", ConstantVectorSource([radius, conductivity]))
     else:
         a = config.adaptive
-        d = scenario.drag
-        drag = (d.linear, d.quadratic, d.angular_linear, d.angular_quadratic) if a.model_drag else None
+        drag = drag_coefficients(believed_drag) if a.model_drag else None
         belief = builder.AddNamedSystem("adaptive_estimator", AdaptiveEstimator(
             coils, MassModel.planar(density), Bounds(tuple(a.radius_bounds), tuple(a.conductivity_bounds)),
             (radius, conductivity), config.period, object_z, record_period=rig.coil_period, window=a.window,
@@ -129,22 +151,32 @@ def MakeControlStack(scenario):
         builder.ExportInput(belief.GetInputPort("dipoles"), contract.DIPOLES)
     trajectory = make_trajectory(scenario.trajectory)
     controller = builder.AddNamedSystem("wrench_controller", WrenchController(
-        trajectory, config.period, density, config.position_bandwidth, config.yaw_bandwidth, config.damping_ratio))
+        trajectory, config.period, density, config.position_bandwidth, config.yaw_bandwidth, config.damping_ratio,
+        drag=drag_coefficients(believed_drag) if config.feed_forward_drag else None,
+        integral_bandwidth=config.integral_bandwidth, integral_max_acceleration=config.integral_max_acceleration,
+        integral_band=config.integral_band, max_staleness=config.max_staleness,
+        integral_rate_band=config.integral_rate_band))
     allocator = builder.AddNamedSystem("allocator", Allocator(
-        coils, rig.freq_hz, rig.m_max, allocation_weights(config), object_z, config.period,
+        coils, rig.freq_hz, allocator_m_max(rig), allocation_weights(config), object_z, config.period,
         method=config.allocator, max_staleness=config.max_staleness, offset=0.5 * config.period,
-        canonical=load_canonical_model(config.canonical_model) if config.canonical_model else None))
+        canonical=load_canonical_model(config.canonical_model) if config.canonical_model else None,
+        freq_bounds_hz=rig.freq_bounds_hz, choose_frequency=config.choose_frequency,
+        switch_margin=config.switch_margin, scale_infeasible=config.scale_infeasible,
+        m_max_at=allocator_m_max_at(rig)))
 
     for system in (controller, allocator):
         builder.Connect(smoother.GetOutputPort("estimated_state"), system.GetInputPort("estimated_state"))
         builder.Connect(belief.get_output_port(), system.GetInputPort("object_parameters"))
     builder.Connect(smoother.GetOutputPort("staleness"), allocator.GetInputPort("staleness"))
+    builder.Connect(smoother.GetOutputPort("staleness"), controller.GetInputPort("staleness"))
+    builder.Connect(allocator.GetOutputPort("allocation_info"), controller.GetInputPort("allocation_info"))
     builder.ExportInput(allocator.GetInputPort("coil_health"), contract.COIL_HEALTH)
     builder.Connect(controller.GetOutputPort("desired_wrench"), allocator.GetInputPort("desired_wrench"))
     # The operator's hooks (systems.operator_panel): a stop that holds every coil off, a reference clock.
     gate = builder.AddNamedSystem("operator_gate", CommandGate(len(coils)))
     builder.Connect(allocator.GetOutputPort("dipole_commands"), gate.GetInputPort("dipole_commands"))
     builder.ExportInput(gate.GetInputPort("stop"), OPERATOR_STOP)
+    builder.ConnectInput(OPERATOR_STOP, controller.GetInputPort("stop"))  # the integral holds while stopped
     builder.ExportInput(controller.GetInputPort("reference_clock"), OPERATOR_REFERENCE_CLOCK)
     builder.ExportOutput(gate.GetOutputPort("dipole_commands"), contract.DIPOLE_COMMANDS)
     builder.ExportOutput(smoother.GetOutputPort("estimated_state"), "estimated_state")

@@ -34,7 +34,7 @@ from drake_eddy.operator_page import AddOperatorPage
 from drake_eddy.physics.bodies import PAPER_OBJECTS, solid_sphere
 from drake_eddy.plots import plot_run
 from drake_eddy.provenance import code_version
-from drake_eddy.replay import COMMANDS, DETECTION, STATUS
+from drake_eddy.replay import COMMANDS, DETECTION, OPERATOR, STATUS
 from drake_eddy.rig import coil_positions, object_height
 from drake_eddy.scenario import ScenarioError, dump_scenario
 from drake_eddy.signals import (
@@ -44,6 +44,7 @@ from drake_eddy.signals import (
     PARAMETERS_SIZE,
     DetectionStamps,
     DriverReport,
+    OperatorClock,
     OperatorState,
     StatusStamps,
 )
@@ -52,12 +53,31 @@ from drake_eddy.stations.sim_station import MakeSimStation, set_initial_velocity
 from drake_eddy.systems.run_logger import RunLogger
 
 
-def open_loop_commands(scenario):
-    """The (5N,) command vector of ``scenario.open_loop``; coils without a row are off."""
+def open_loop_commands(scenario, rows=None):
+    """The (5N,) command vector of ``scenario.open_loop`` (or of the given ``rows``); coils without a row
+    are off."""
     commands = np.zeros((len(scenario.rig.coils), COMMAND_SIZE))
-    for i, row in enumerate(scenario.open_loop.commands):
+    for i, row in enumerate(scenario.open_loop.commands if rows is None else rows):
         commands[i] = row
     return commands.reshape(-1)
+
+
+def AddOpenLoopSource(builder, scenario):
+    """The open-loop commands' source, named "open_loop": a ConstantVectorSource of ``open_loop.commands``,
+    or with a ``schedule`` a TrajectorySource of the commands held piecewise constant (each step's
+    commands from its start on; before the first, ``commands``). Its output port is "y0"."""
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    schedule = scenario.open_loop.schedule
+    if not schedule:
+        return builder.AddNamedSystem("open_loop", ConstantVectorSource(open_loop_commands(scenario)))
+    times = [0.0] + [step.start for step in schedule if step.start > 0]
+    values = [open_loop_commands(scenario)] if schedule[0].start > 0 else []
+    values += [open_loop_commands(scenario, step.commands) for step in schedule]
+    end = max(times[-1], scenario.duration) + 1.0
+    trajectory = PiecewisePolynomial.ZeroOrderHold(times + [end], np.column_stack(values + [values[-1]]))
+    return builder.AddNamedSystem("open_loop", TrajectorySource(trajectory))
 
 
 def log_period(scenario):
@@ -78,8 +98,9 @@ def AddRunLogger(builder, scenario, path, station, stack, operator=None):
     signals.DetectionStamps); replay.STATUS, the realised ``dipoles`` and the coils' ``health`` the
     adaptive estimator and the allocator read, and on the rig the status's stamps (``status_stamps``,
     signals.StatusStamps); replay.COMMANDS, the stack's dipole ``commands``. With ``operator`` (an
-    OperatorPage's port), the operator's presses and clock are sampled too (``operator``,
-    signals.OperatorState). Returns it."""
+    OperatorPage's port, an OperatorPanel's ``operator`` output), the operator's presses and clock are
+    sampled too (``operator``, signals.OperatorState) and the panel's ``clock`` (signals.OperatorClock)
+    recorded on change as replay.OPERATOR (``operator_clock``), which a replay feeds back. Returns it."""
     n = COMMAND_SIZE * len(scenario.rig.coils)
     camera = scenario.sensor.kind != "ideal"
     rate = scenario.sensor.camera.fps if camera else scenario.sensor.rate_hz
@@ -97,6 +118,8 @@ def AddRunLogger(builder, scenario, path, station, stack, operator=None):
     stamps = {DETECTION: ("rig.detection_stamps", "detection_stamps", DetectionStamps.size),
               STATUS: ("rig.status_stamps", "status_stamps", StatusStamps.size)}
     stamps = {stream: spec for stream, spec in stamps.items() if station.HasOutputPort(spec[0])}
+    if operator is not None:
+        changes[OPERATOR] = {"operator_clock": OperatorClock.size}
     for stream, (_, name, size) in stamps.items():
         changes[stream][name] = size
     logger = builder.AddNamedSystem("run_logger", RunLogger(path, channels, 1.0 / rate, changes=changes,
@@ -115,14 +138,15 @@ def AddRunLogger(builder, scenario, path, station, stack, operator=None):
     builder.Connect(stack.GetOutputPort("object_parameters"), logger.GetInputPort("object_parameters"))
     if operator is not None:
         builder.Connect(operator, logger.GetInputPort("operator"))
+        builder.Connect(operator.get_system().GetOutputPort("clock"), logger.GetInputPort("operator_clock"))
     return logger
 
 
 def AddEstimateOverlay(builder, meshcat, scenario, station, stack):
     """Meshcat for a rig run: the estimated raft (EstimatedRaftOverlay) and, from the realised dipoles,
     the coil arrows and the estimated path (CoilOverlay)."""
+    from drake_eddy.systems.coil_overlay import CoilOverlay
     from drake_eddy.systems.estimated_raft_overlay import EstimatedRaftOverlay
-    from drake_eddy.systems.meshcat_overlays import CoilOverlay
 
     raft = builder.AddNamedSystem("estimated_raft", EstimatedRaftOverlay(meshcat, object_height(scenario.object.shape)))
     builder.Connect(stack.GetOutputPort("estimated_state"), raft.get_input_port())
@@ -198,7 +222,7 @@ def BuildExperiment(scenario, meshcat=None, emulate=False, run_log=None, operato
             run_logger = AddRunLogger(builder, scenario, run_log, station, stack,
                                       operator=page.operator if page else None)
     elif scenario.open_loop is not None:
-        source = builder.AddNamedSystem("open_loop", ConstantVectorSource(open_loop_commands(scenario)))
+        source = AddOpenLoopSource(builder, scenario)
         builder.Connect(source.get_output_port(), station.GetInputPort(contract.DIPOLE_COMMANDS))
         commands = (source, "y0")
     else:

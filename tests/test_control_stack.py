@@ -6,6 +6,7 @@ from pydrake.systems.analysis import Simulator
 
 from drake_eddy.control_stack import MakeControlStack, allocation_weights, controller_belief, make_trajectory
 from drake_eddy.experiment import build_experiment, run_experiment
+from drake_eddy.physics.drag import drag_wrench
 from drake_eddy.scenario import load_scenario
 from drake_eddy.stations import contract
 
@@ -27,6 +28,33 @@ def test_known_object_belief_and_weights():
     scenario = load_scenario(SQUARE, "SquareCopper", "controller: {radius: 0.03, torque_weight: 25.0}")
     assert controller_belief(scenario)[0] == 0.03
     np.testing.assert_allclose(allocation_weights(scenario.controller), [0, 0, 25, 1, 1, 0])
+
+
+def test_the_controller_feeds_forward_the_believed_drag():
+    """controller.drag (the belief) sets the drag feed-forward; unset, the scenario's drag (the simulator's).
+    On the reference, cruising along the first edge, the desired wrenches differ by the difference of the
+    two drags at the reference velocity (physics.drag), and feed_forward_drag: false drops it."""
+    t = 60.0
+    wrenches = {}
+    for name, text in (("scenario", ""), ("belief", "controller: {drag: {linear: 0.05, quadratic: 2.0}}"),
+                       ("off", "controller: {feed_forward_drag: false}")):
+        scenario = load_scenario(SQUARE, "SquareCopper", text)
+        controller = MakeControlStack(scenario).GetSubsystemByName("wrench_controller")
+        sample = make_trajectory(scenario.trajectory).sample(t)
+        context = controller.CreateDefaultContext()
+        context.SetTime(t)
+        controller.GetInputPort("estimated_state").FixValue(
+            context, [*sample.position, sample.yaw, *sample.velocity, sample.yaw_rate])
+        controller.GetInputPort("object_parameters").FixValue(context, list(controller_belief(scenario)[:2]))
+        wrenches[name] = controller.EvalUniquePeriodicDiscreteUpdate(context).get_vector(0).value().copy()
+    V = np.array([0, 0, sample.yaw_rate, *sample.velocity, 0])
+    assert np.linalg.norm(sample.velocity) > 0
+    d = scenario.drag
+    default = drag_wrench(V, d.linear, d.quadratic, d.angular_linear, d.angular_quadratic)
+    np.testing.assert_allclose(wrenches["belief"] - wrenches["scenario"],
+                               default - drag_wrench(V, 0.05, 2.0, d.angular_linear, d.angular_quadratic),
+                               rtol=1e-9, atol=1e-18)
+    np.testing.assert_allclose(wrenches["scenario"] - wrenches["off"], -default, rtol=1e-9, atol=1e-18)
 
 
 def test_lost_marker_switches_the_coils_off():
@@ -65,25 +93,109 @@ def square_runs(tmp_path_factory):
 
 
 def test_square_copper_tracks_with_bounded_error(square_runs):
+    """The first edge and corner with the default controller (drag feed-forward, integral action, coil
+    hysteresis; issue 15's target for the whole square: 0.25 mm and 0.1 deg mean). Measured here: 0.090 mm
+    and 0.038 deg mean, 0.19 coil switches a minute; the paper's PD controller (SquareCopperPaperController)
+    measured 0.935 mm and 0.625 deg mean over these 320 s with the foam raft, and 130 switches a minute."""
     tracking = square_runs["continuous"]["tracking"]
     print(f"\nSquareCopper (320 s), continuous model: {tracking}")
-    assert tracking["position_error_max_m"] < 3e-3
-    assert tracking["position_error_mean_m"] < 1.5e-3
-    assert tracking["heading_error_max_rad"] < np.radians(5)
+    assert tracking["position_error_max_m"] < 1.5e-3
+    assert tracking["position_error_mean_m"] < 0.2e-3
+    assert tracking["heading_error_mean_rad"] < np.radians(0.08)
+    assert tracking["heading_error_max_rad"] < np.radians(1)
+    assert tracking["coil_switches_per_minute"] < 3  # 130 per minute without hysteresis
 
 
 def test_baseline_tracks_worse_than_the_continuous_method(square_runs):
+    """The canonical baseline holds the heading worse (0.312 deg against 0.038 deg mean over these 320 s).
+    In position it is not worse with the issue-15 controller (0.076 mm against 0.090 mm here): its three
+    poses (theta = 0, 90, 180 deg) are where the published model is exact (f_theta = 0), while the
+    continuous allocator's arbitrary axes meet the model's f_theta gap; the integral action covers part of
+    that gap. So only the heading is asserted, and the position within 2x."""
     ours, base = square_runs["continuous"]["tracking"], square_runs["canonical"]["tracking"]
     print(f"\nSquareCopper 320 s, mean position error: continuous {ours['position_error_mean_m'] * 1e3:.3f} mm, "
           f"canonical {base['position_error_mean_m'] * 1e3:.3f} mm; mean heading error: continuous "
           f"{np.degrees(ours['heading_error_mean_rad']):.3f} deg, "
           f"canonical {np.degrees(base['heading_error_mean_rad']):.3f} deg")
-    assert base["heading_error_mean_rad"] > ours["heading_error_mean_rad"]
-    assert base["position_error_mean_m"] >= 0.98 * ours["position_error_mean_m"]
+    assert base["heading_error_mean_rad"] > 2 * ours["heading_error_mean_rad"]
+    assert ours["position_error_mean_m"] < 2 * base["position_error_mean_m"]
+
+
+def test_multi_coil_allocator_in_the_loop(tmp_path):
+    """The first minute of a Block U (0.1 m) whose corner blends (1e-3 m/s^2 over 0.5 s, at 24 s and
+    37 s) ask up to about 300 uN, beyond one coil: with the multi_coil allocator the commands have several
+    coils on at times, every active coil within m_max and the rig's frequency band, active coils at least
+    1 Hz apart, and the raft feels (the truth model's wrench, logged by the station) at least 1.5x the
+    largest force one coil at a time gives it on the same trajectory and seed.
+
+    Tracking through such corners is not better with several coils here: the pose smoother's
+    constant-velocity model lags the larger accelerations (its estimate was 0.22 mm off the truth on
+    average over 20-60 s, against 0.11 mm with one coil), and the controller acts on that estimate."""
+    trajectory = ("{kind: block_u, center: [0.01, -0.01], size: 0.1, speed: 5.0e-4, max_acceleration: 1.0e-3, "
+                  "heading_deg: 15.0}")
+    start = make_trajectory(load_scenario(SQUARE, "SquareCopper", f"trajectory: {trajectory}").trajectory).sample(0.0)
+    text = (f"duration: 60.0\ntrajectory: {trajectory}\nraft: {{variant: planar, initial_xy: "
+            f"[{float(start.position[0])!r}, {float(start.position[1])!r}], "
+            f"initial_yaw_deg: {float(np.degrees(start.yaw))!r}}}\ncontroller: {{allocator: %s}}")
+    for allocator in ("multi_coil", "continuous"):
+        run_experiment(load_scenario(SQUARE, "SquareCopper", text % allocator), tmp_path / allocator, progress=False)
+    scenario = load_scenario(SQUARE, "SquareCopper", text % "multi_coil")
+    log = np.load(tmp_path / "multi_coil" / "log.npz")
+    commands = log["commands"].reshape(len(log["commands_t"]), len(scenario.rig.coils), 5)
+    active = commands[:, :, 0] > 0
+    assert np.mean(active.sum(axis=1) >= 2) > 0.05
+    assert np.all(commands[:, :, 0] <= scenario.rig.m_max * (1 + 1e-12))
+    lo, hi = scenario.rig.freq_bounds_hz
+    freqs = commands[:, :, 4]
+    assert np.all((freqs[active] >= lo) & (freqs[active] <= hi))
+    for row, on in zip(freqs, active):
+        if on.sum() >= 2:
+            assert np.min(np.diff(np.sort(row[on]))) >= 1.0 - 1e-9
+    largest = {a: np.linalg.norm(np.load(tmp_path / a / "log.npz")["wrench"][:, 3:5], axis=1).max()
+               for a in ("multi_coil", "continuous")}
+    print(f"\nBlock U corners, 60 s: largest force on the raft {largest['multi_coil'] * 1e6:.0f} uN (multi_coil), "
+          f"{largest['continuous'] * 1e6:.0f} uN (one coil)")
+    assert largest["multi_coil"] > 1.5 * largest["continuous"]
+
+
+def test_the_chosen_frequency_respects_the_coils_voltage_limit(tmp_path):
+    """Issue 15's point 3 with the realism work's electrical model: with a 24 V supply the strength a
+    coil realises falls with frequency (a V / sqrt(R^2 + (2 pi f L)^2): 34.1 A m^2 at 10 Hz, 31.2 at
+    11.5 Hz, by hand here); rig.allocator_m_max_at is that bound, and in the loop (one coil choosing its
+    frequency, and several coils; a square whose start blends ask more than the coils can give) no
+    command asks more than the bound at its own frequency, so the coils realise every command as given."""
+    from drake_eddy.rig import allocator_m_max_at
+
+    electrical = "rig: {electrical: {voltage_limit_v: 24.0, inductance_h: 0.05}}"
+    scenario = load_scenario(SQUARE, "SquareCopperBand", electrical)
+    bound = allocator_m_max_at(scenario.rig)
+    freqs = np.array([8.5, 10.0, 11.5])
+    np.testing.assert_allclose(bound(freqs), 4.94 * 24.0 / np.hypot(1.5, 2 * np.pi * freqs * 0.05), rtol=1e-12)
+    assert allocator_m_max_at(load_scenario(SQUARE, "SquareCopperBand").rig) is None
+    for name in ("SquareCopperBand", "SquareCopperMultiCoil"):
+        text = f"{electrical}\nduration: 20.0\ntrajectory: {{max_acceleration: 1.0e-3}}"
+        run_experiment(load_scenario(SQUARE, name, text), tmp_path / name, progress=False)
+        log = np.load(tmp_path / name / "log.npz")
+        commands = log["commands"].reshape(len(log["commands_t"]), -1, 5)
+        dipoles = log["dipoles"].reshape(len(log["dipoles_t"]), -1, 5)
+        on = commands[:, :, 0] > 0
+        assert np.any(commands[on, 4] != 10.0)  # the frequency is chosen
+        strength = commands[on, 0]
+        assert np.all(strength <= bound(commands[on, 4]) * (1 + 1e-9))
+        assert np.max(strength / bound(commands[on, 4])) > 0.99  # the bound binds at the start
+        # The coils realise what was commanded: where a command has been held for two log samples, the
+        # realised dipoles (logged at the same times) are the command.
+        np.testing.assert_array_equal(log["dipoles_t"], log["commands_t"])
+        held = np.flatnonzero(np.all(commands[2:] == commands[1:-1], axis=(1, 2))
+                              & np.all(commands[1:-1] == commands[:-2], axis=(1, 2))) + 2
+        held = held[np.any(on[held], axis=1)]
+        assert len(held) > 10
+        np.testing.assert_allclose(dipoles[held][:, :, 0], commands[held][:, :, 0], rtol=1e-6, atol=1e-9)
 
 
 def test_every_square_scenario_builds_a_closed_loop():
-    for name in ("SquareCopper", "SquareCopperCanonical", "BlockUCopper", "SquareAluminium", "BlockUAluminium"):
+    for name in ("SquareCopper", "SquareCopperCanonical", "BlockUCopper", "SquareAluminium", "BlockUAluminium",
+                 "SquareCopperPaperController", "SquareCopperMultiCoil", "SquareCopperBand"):
         diagram, loggers = build_experiment(load_scenario(SQUARE, name))
         assert "allocation_info" in loggers
 

@@ -83,8 +83,8 @@ def test_stop_holds_the_coils_off_and_resume_continues_from_the_object(page):
     """SquareCopper: Stop at 30 s, the raft coasts on along the first edge with the coils off; Resume at
     50 s re-times the reference to the object's projection on the edge (not the held reference, now
     behind it, nor the 50 s one), and the square goes on from there, tracked as well as an uninterrupted
-    run over the same stretch of trajectory."""
-    scenario = load_scenario(SQUARE, "SquareCopper", "duration: 100.0")
+    run over the same stretch of trajectory once the controller's transient has passed."""
+    scenario = load_scenario(SQUARE, "SquareCopper", "duration: 170.0")
     experiment = BuildExperiment(scenario, page.meshcat, operator=True)
     simulator = Simulator(experiment.diagram)
     context = simulator.get_mutable_context()
@@ -116,7 +116,11 @@ def test_stop_holds_the_coils_off_and_resume_continues_from_the_object(page):
     assert trajectory.sample(tau).position[0] - trajectory.sample(30.05).position[0] > 0.8 * coasted
     gaps = {name: np.linalg.norm(trajectory.sample(at).position - now("estimated_state")[:2])
             for name, at in (("held", 30.05), ("run on", 50.05), ("re-timed", tau))}
-    assert gaps["re-timed"] < 1e-4 < 2e-3 < min(gaps["held"], gaps["run on"])
+    # Re-timing moves along the edge (y = -0.05) only: what remains is the object's cross-track offset,
+    # up to the search grid's 0.05 s of path (25 um).
+    cross_track = abs(now("estimated_state")[1] + 0.05)
+    assert gaps["re-timed"] <= np.hypot(cross_track, speed * 0.05) + 1e-9
+    assert gaps["re-timed"] < 0.1 * coasted and 2e-3 < min(gaps["held"], gaps["run on"])
     simulator.AdvanceTo(scenario.duration)
 
     logs = {name: experiment.loggers[name].FindLog(context) for name in ("commands", "dipoles", "operator",
@@ -131,19 +135,22 @@ def test_stop_holds_the_coils_off_and_resume_continues_from_the_object(page):
     estimate, reference = logs["estimated_state"].data().T, logs["reference"].data().T
     error = np.hypot(*(estimate[:, :2] - reference[:, :2]).T)
     assert estimate[t == 100.0][0, 0] - x_object == pytest.approx(speed * 50.0, rel=0.15)  # on along the edge
-    # An uninterrupted run over the same trajectory times (tau from 48.5 s on, at t = 60-100 s here).
+    # An uninterrupted run over the same trajectory times (tau from 100 s on, at t = 110-170 s here): from
+    # 60 s after the Resume, three time constants of the controller's slowest pole (its integral's, at
+    # -controller.integral_bandwidth = -0.05 rad/s), which the raft's velocity jump at the Resume excites
+    # (its integral_rate_band keeps the catching-up out of the integral, but the PD transient is in it).
     baseline = BuildExperiment(scenario)
     base_simulator = Simulator(baseline.diagram)
-    base_simulator.AdvanceTo(tau + 40.0)
+    base_simulator.AdvanceTo(tau + 120.0)
     base_context = base_simulator.get_context()
     base_t = baseline.loggers["reference"].FindLog(base_context).sample_times()
     base_error = np.hypot(*(baseline.loggers["estimated_state"].FindLog(base_context).data()[:2]
                             - baseline.loggers["reference"].FindLog(base_context).data()[:2]))
-    same = base_t > tau + 10.0 - 1e-9
-    late = t > 60.0 - 1e-9
+    same = base_t > tau + 60.0 - 1e-9
+    late = t > 110.0 - 1e-9
     print(f"\nstop at 30.05 s, resume at 50.05 s: coasted {coasted * 1e3:.2f} mm; object to reference at the resume: "
           + ", ".join(f"{name} {gap * 1e3:.2f} mm" for name, gap in gaps.items())
-          + f"; tracking error 60-100 s mean {error[late].mean() * 1e3:.3f} max {error[late].max() * 1e3:.3f} mm, "
+          + f"; tracking error 110-170 s mean {error[late].mean() * 1e3:.3f} max {error[late].max() * 1e3:.3f} mm, "
           f"uninterrupted over the same trajectory mean {base_error[same].mean() * 1e3:.3f} "
           f"max {base_error[same].max() * 1e3:.3f} mm")
     assert error[late].mean() < 1.1 * base_error[same].mean() and error[late].max() < 1.1 * base_error[same].max()
@@ -229,9 +236,35 @@ def test_draw_rig_and_the_replay_legend(page):
 
 
 def test_replay_of_an_emulated_run_with_the_page(page, tmp_path):
-    """The page itself changes nothing a replay reproduces (difference 0 up to the press); a press is
-    named among what the replay does not reproduce."""
+    """The operator's presses are fed back: a run with a Stop and a Resume (re-timed to the object)
+    replays to a difference of 0, at every command change and every sample."""
     from drake_eddy.replay import replay_run
+
+    scenario = load_scenario(SQUARE, "SquareCopper", "duration: 5.0")
+    log = tmp_path / "run_log.jsonl"
+    experiment = BuildExperiment(scenario, page.meshcat, emulate=True, run_log=log, operator=True)
+    simulator = Simulator(experiment.diagram)
+    simulator.AdvanceTo(2.01)
+    page.buttons.press(STOP_BUTTON)
+    simulator.AdvanceTo(3.01)
+    page.buttons.press(RESUME_BUTTON)
+    simulator.AdvanceTo(scenario.duration)
+    experiment.run_logger.close()
+    replay = replay_run(log)
+    assert not any("operator pressed" in sentence for sentence in replay.unreproduced)
+    assert any("Stop coils at t = 2.050 s, Resume at t = 3.050 s" in line for line in replay.fed), replay.fed
+    stopped = (replay.change_times > 2.05) & (replay.change_times < 3.05)
+    assert np.all(replay.logged_changes[stopped][:, 0::5] == 0) and stopped.any()  # coils off while stopped
+    assert np.any(replay.logged_changes[replay.change_times > 3.1][:, 0::5] > 0)  # and back after Resume
+    assert replay.difference == 0.0 and replay.first_difference() is None
+
+
+def test_replay_without_the_operator_records_names_the_presses(page, tmp_path):
+    """A log whose operator clock was not recorded (written before it) replays up to the first press and
+    says so."""
+    import json
+
+    from drake_eddy.replay import OPERATOR, replay_run
 
     scenario = load_scenario(SQUARE, "SquareCopper", "duration: 4.0")
     log = tmp_path / "run_log.jsonl"
@@ -241,6 +274,9 @@ def test_replay_of_an_emulated_run_with_the_page(page, tmp_path):
     page.buttons.press(STOP_BUTTON)
     simulator.AdvanceTo(scenario.duration)
     experiment.run_logger.close()
+    lines = [json.loads(line) for line in log.read_text().splitlines()]
+    lines[0]["header"]["changes"].pop(OPERATOR)
+    log.write_text("".join(json.dumps(line) + "\n" for line in lines if line.get("changed") != OPERATOR))
     replay = replay_run(log)
     first = replay.first_difference()
     assert first is not None and first[0] >= 2.05 - 1e-9  # identical until the press was taken

@@ -27,8 +27,15 @@ q = ``weights`` (the diagonal of Q; the planar rig weights only tau_z, f_x, f_y)
 - With ``freq_bounds_hz`` the frequency is a decision too: every start is solved at each frequency of
   a grid over the band (its edges included, and ``freq_hz`` when inside), and the best kept.
 
+- Hysteresis in the coil choice (``preferred_coil``, ``switch_margin``): the last step's coil is solved
+  first and kept unless another coil is better by the margin; small requests have exact fits on several
+  coils, so without it the choice jumps between them (145 switches a minute on the square).
+
 Several coils at once (``allocate_multi``): coils at distinct frequencies add their time-averaged
 wrenches (physics.md section 9), so the predicted wrench is sum_i M_i^2 g_i(a_i, f_i); see there.
+
+A request beyond the coils' authority (``scaled_to_authority``): the largest fraction of it along its
+direction that the coils meet, instead of the weighted least-squares compromise.
 
 Validity (physics.md section 2): the model holds in the far field, rho >= 3 r. A coil closer than
 ``FAR_FIELD_RADII`` r to the object, or farther than ``max_distance`` (default ``MAX_DISTANCE``), is not
@@ -134,6 +141,23 @@ def _unit_canonical(p, radius, conductivity, freq_hz, canonical):
 
 def _take(c, index):
     return type(c)(*(np.asarray(v)[index] for v in c))
+
+
+def _scaled(c, factor):
+    """Canonical values ``c`` (each (F, N)) times ``factor`` (F,) per frequency."""
+    factor = np.asarray(factor, dtype=float)[:, None]
+    return type(c)(*(np.asarray(v) * factor for v in c))
+
+
+def _strength_bounds(m_max, m_max_at, freqs):
+    """The strength bound [A m^2] at each frequency (F,): min(m_max, m_max_at(freqs)), or m_max."""
+    freqs = np.asarray(freqs, dtype=float).reshape(-1)
+    if m_max_at is None:
+        return np.full(len(freqs), float(m_max))
+    at = np.broadcast_to(np.asarray(m_max_at(freqs), dtype=float), freqs.shape)
+    if not np.all(np.isfinite(at) & (at > 0)):
+        raise ValueError(f"m_max_at must give finite strengths > 0, got {at!r} at {freqs!r} Hz")
+    return np.minimum(float(m_max), at)
 
 
 class _Problem:
@@ -268,7 +292,7 @@ def _frequencies(freq_hz, freq_bounds_hz, freq_step_hz):
 
 def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, weights=None,
              canonical=None, max_iterations=30, tolerance=1e-8, freq_bounds_hz=None, freq_step_hz=0.5,
-             max_distance=MAX_DISTANCE):
+             max_distance=MAX_DISTANCE, preferred_coil=None, switch_margin=0.0, m_max_at=None):
     """The paper's allocation (Eq. 17) with the continuous model: see the module docstring.
 
     ``p_W`` [m] the object centre, ``w_des`` [tau; f] [N m, N] (world, about the object centre),
@@ -283,9 +307,20 @@ def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, w
     ``freq_bounds_hz`` (lo, hi) [Hz]: None keeps the frequency at ``freq_hz``; a band makes it a
     decision: every start is solved at each frequency of a grid over the band with spacing at most
     ``freq_step_hz`` [Hz] (edges and, when inside, ``freq_hz`` included) and the best is kept, its
-    frequency in the result's ``freq_hz``. ``max_distance`` [m]: see ``usable_coils``.
+    frequency in the result's ``freq_hz``. ``max_distance`` [m]: see ``usable_coils``. ``m_max_at``: the
+    strength bound as a function of frequency (an array of frequencies [Hz] -> the bound at each
+    [A m^2], e.g. the coils' voltage limit: rig.allocator_m_max_at); the bound at f is then
+    min(m_max, m_max_at(f)), so a frequency the coils cannot drive as hard loses what it cannot deliver.
+
+    Hysteresis in the coil choice: with ``preferred_coil`` (an index into ``coil_positions``, e.g. the
+    coil of the last control step; None: no preference) its starts are solved first, so that among exact
+    fits it wins, and it is kept unless another coil's relative residual (the weighted residual norm over
+    the weighted norm of w_des) is lower by more than ``switch_margin`` (>= 0). An unusable preferred coil
+    is ignored.
     """
     p_W, w_des, coils, weights = _validate(p_W, w_des, coil_positions, m_max, weights)
+    if not (np.isfinite(switch_margin) and switch_margin >= 0):
+        raise ValueError(f"switch_margin must be finite and >= 0, got {switch_margin!r}")
     freqs, ref = _frequencies(freq_hz, freq_bounds_hz, freq_step_hz)
     nothing = float(np.sum(weights * w_des**2))
     usable = np.flatnonzero(usable_coils(p_W, coils, radius, max_distance))
@@ -294,12 +329,17 @@ def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, w
     if np.linalg.norm(np.sqrt(weights) * w_des) < NEGLIGIBLE_WRENCH:
         return _off(nothing, float(freqs[ref]))
     n, c = _unit_canonical(p_W - coils[usable], radius, conductivity, freqs, canonical)  # c: (F, N)
-    problem = _Problem(n, c, w_des, weights, m_max)  # subproblems (F, N)
+    bounds = _strength_bounds(m_max, m_max_at, freqs)  # (F,)
+    problem = _Problem(n, _scaled(c, (bounds / m_max) ** 2), w_des, weights, m_max)  # subproblems (F, N)
     num_usable = len(usable)
     starts = _starts(problem.take(ref * num_usable + np.arange(num_usable)))
     if starts is None:  # no coil can push towards w_des: switch off
         return _off(nothing, float(freqs[ref]))
     coil_of, _, w0 = starts
+    preferred = np.flatnonzero(usable == preferred_coil) if preferred_coil is not None else []
+    if len(preferred):  # the preferred coil's starts first (stable), so that an exact fit by it ends the search
+        first = np.argsort(coil_of != preferred[0], kind="stable")
+        coil_of, w0 = coil_of[first], w0[first]
     # Every start at every candidate frequency (the reference first, so that ties keep it).
     order = np.concatenate([[ref], np.delete(np.arange(len(freqs)), ref)])
     index = (order[:, None] * num_usable + coil_of[None, :]).reshape(-1)
@@ -307,8 +347,13 @@ def allocate(p_W, w_des, coil_positions, radius, conductivity, freq_hz, m_max, w
     s, w, cost, iterations = _kernels.newton(sub.g0, sub.linear, sub.e, sub.n, sub.d,
                                              np.tile(w0, (len(order), 1)), max_iterations, tolerance)
     best = int(np.argmin(cost))
+    if len(preferred):
+        mine = np.flatnonzero(index % num_usable == preferred[0])
+        kept = int(mine[np.argmin(cost[mine])]) if len(mine) else best
+        if np.sqrt(2.0 * cost[kept]) <= np.sqrt(2.0 * cost[best]) + switch_margin:  # costs: normalised, |d| = 1
+            best = kept
     f_index, coil = divmod(int(index[best]), num_usable)
-    strength = float(m_max * np.sqrt(s[best]))
+    strength = float(bounds[f_index] * np.sqrt(s[best]))
     axis = w[best] / np.linalg.norm(w[best])
     wrench = strength**2 * continuous_wrench_from_canonical(n[coil], axis, _take(c, (f_index, coil)))
     residual = float(np.sum(weights * (w_des - wrench) ** 2))
@@ -483,7 +528,8 @@ def _one_coil(sub, target, max_iterations, tolerance):
 
 def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds_hz, m_max,
                    weights=None, canonical=None, min_separation_hz=MIN_SEPARATION_HZ,
-                   max_iterations=100, tolerance=1e-8, freq_step_hz=0.5, max_distance=MAX_DISTANCE):
+                   max_iterations=100, tolerance=1e-8, freq_step_hz=0.5, max_distance=MAX_DISTANCE,
+                   preferred_coil=None, switch_margin=0.0, single_tolerance=None, m_max_at=None):
     """Several coils at once, each at its own frequency within ``freq_bounds_hz`` (lo, hi) [Hz], active
     coils at least ``min_separation_hz`` apart, so that their time-averaged wrenches add (physics.md
     section 9):
@@ -504,9 +550,20 @@ def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds
       solver: greedy (each coil in rank order takes what it can of what the others left), equal shares
       (each coil aims at w_des / K), and the one-coil allocation itself;
     - the one-coil allocation over the band (``allocate`` with ``freq_bounds_hz``) is a candidate too,
-      so the result is never worse than it.
+      so the result is never worse than it; when it meets w_des it is the answer: exactly (``tolerance``),
+      or with ``single_tolerance`` within that relative residual (``relative_residual``; e.g.
+      MET_TOLERANCE, so that several coils come on only for requests one coil does not meet, which
+      keeps "met" monotone in the request's size for ``scaled_to_authority``). ``preferred_coil`` and
+      ``switch_margin`` are its hysteresis in the coil choice (see ``allocate``);
+    - ``m_max_at``: the strength bound as a function of frequency (see ``allocate``): each slot's coil
+      is bounded by min(m_max, m_max_at(f)), and the slots are placed by the capacity times that bound
+      squared.
     """
     p_W, w_des, coils, weights = _validate(p_W, w_des, coil_positions, m_max, weights)
+    if not (np.isfinite(switch_margin) and switch_margin >= 0):
+        raise ValueError(f"switch_margin must be finite and >= 0, got {switch_margin!r}")
+    if single_tolerance is not None and not (np.isfinite(single_tolerance) and single_tolerance >= 0):
+        raise ValueError(f"single_tolerance must be finite and >= 0 (or None), got {single_tolerance!r}")
     lo, hi = _frequency_band(freq_bounds_hz)
     if not (np.isfinite(min_separation_hz) and min_separation_hz > 0):
         raise ValueError(f"min_separation_hz must be finite and > 0, got {min_separation_hz!r}")
@@ -530,19 +587,25 @@ def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds
     count = min(len(usable), int(np.floor((hi - lo) / min_separation_hz + 1e-9)) + 1)
     n, _ = _unit_canonical(p_W - coils[usable], radius, conductivity, [hi], canonical)
     rho = float(np.median(np.linalg.norm(p_W - coils[usable], axis=1)))
-    slots = frequency_slots((lo, hi), count, min_separation_hz,
-                            _capacity(rho, radius, conductivity, canonical, 0.5 * (lo + hi)))
+    plain = _capacity(rho, radius, conductivity, canonical, 0.5 * (lo + hi))
+
+    def capacity(freqs):  # what a frequency can do at the strength the coils realise there
+        return plain(freqs) * (_strength_bounds(m_max, m_max_at, freqs) / m_max) ** 2
+    slots = frequency_slots((lo, hi), count, min_separation_hz, capacity)
+    bounds = _strength_bounds(m_max, m_max_at, slots)
     single = allocate(p_W, w_des, coils, radius, conductivity, slots[0], m_max, weights, canonical=canonical,
                       max_iterations=max_iterations, tolerance=tolerance, freq_bounds_hz=(lo, hi),
-                      freq_step_hz=freq_step_hz, max_distance=max_distance)
+                      freq_step_hz=freq_step_hz, max_distance=max_distance, preferred_coil=preferred_coil,
+                      switch_margin=switch_margin, m_max_at=m_max_at)
     as_multi = result([single.dipole_strength], [single.axis], [single.freq_hz], [single.coil], single.wrench,
                       single.iterations)
-    if count == 1 or single.residual <= tolerance**2 * nothing:
+    enough = tolerance if single_tolerance is None else max(tolerance, single_tolerance)
+    if count == 1 or single.residual <= enough**2 * nothing:
         return as_multi
     # Every usable coil at every slot: subproblem slot * U + coil.
     num_usable = len(usable)
     n, c = _unit_canonical(p_W - coils[usable], radius, conductivity, slots, canonical)
-    problem = _Problem(n, c, w_des, weights, m_max)
+    problem = _Problem(n, _scaled(c, (bounds / m_max) ** 2), w_des, weights, m_max)
     d = problem.d
     top = problem.take(np.arange(num_usable))
     costs, _, _ = _kernels.grid_scan(top.g0, top.linear, top.e, top.n, d, _CANDIDATES, _NEIGHBOURS)
@@ -567,7 +630,7 @@ def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds
     where = np.flatnonzero(usable[rank] == single.coil)
     if single.dipole_strength > 0 and len(where):
         s0, w0 = np.zeros(count), np.tile([0.0, 0.0, 1.0], (count, 1))
-        s0[where[0]], w0[where[0]] = (single.dipole_strength / m_max) ** 2, single.axis
+        s0[where[0]], w0[where[0]] = min(1.0, (single.dipole_strength / bounds[where[0]]) ** 2), single.axis
         starts.append((s0, w0))
     best = None
     for s0, w0 in starts:
@@ -577,7 +640,7 @@ def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds
         if best is None or cost < best[2]:
             best = (s, w, cost)
     s, w, _ = best
-    strengths = m_max * np.sqrt(s)
+    strengths = bounds * np.sqrt(s)
     axes = w / np.linalg.norm(w, axis=1, keepdims=True)
     wrench = np.zeros(6)
     for j in range(count):
@@ -585,3 +648,50 @@ def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds
             wrench += strengths[j] ** 2 * continuous_wrench_from_canonical(n[rank[j]], axes[j], _take(c, (j, rank[j])))
     multi = result(strengths, axes, slots, usable[rank], wrench, iterations)
     return multi if multi.residual < single.residual else as_multi
+
+
+# --- Requests beyond the coils' authority -----------------------------------------------------------------
+
+def relative_residual(result, w_des, weights):
+    """sqrt(residual / sum_k q_k w_des,k^2) of an allocation ``result`` for ``w_des``: the weighted error's
+    norm relative to the weighted request's (0 for a zero request)."""
+    size = float(np.sum(np.asarray(weights, dtype=float) * np.asarray(w_des, dtype=float) ** 2))
+    return float(np.sqrt(result.residual / size)) if size > 0 else 0.0
+
+
+MET_TOLERANCE = 1e-3
+"""The relative residual (``relative_residual``) within which an allocation meets its request
+(``scaled_to_authority``; ``allocate_multi``'s ``single_tolerance`` in the Allocator)."""
+
+
+def scaled_to_authority(solve, w_des, weights, tolerance=MET_TOLERANCE, bisections=6):
+    """The allocation of the largest fraction alpha w_des (0 < alpha <= 1) the coils can meet, for a request
+    beyond their authority: ``solve(w)`` (a function of a desired wrench (6) returning an Allocation or
+    MultiAllocation, e.g. ``allocate`` with everything else fixed) is called on w_des first; if its
+    relative residual (``relative_residual``) is above ``tolerance``, alpha is searched by bisection
+    (``bisections`` steps on [0, 1], the first trial at the fraction of w_des the least-squares answer
+    delivers along it) for the largest alpha met within ``tolerance``. Returns (result, alpha).
+
+    Scaling keeps the request's direction: the least-squares answer to an infeasible request trades the
+    rows against each other by their weights (on the planar rig, a yaw torque kick for a little more force),
+    the scaled one delivers less of every row. Every model wrench is M^2 g(a), so a met request stays met
+    when scaled down (the feasible set is star-shaped about 0) and the bisection is sound. When no trial
+    is met (a direction no coil can push in), the least-squares answer is returned with alpha 1."""
+    w_des = np.asarray(w_des, dtype=float)
+    weights = np.asarray(weights, dtype=float)
+    result = solve(w_des)
+    if relative_residual(result, w_des, weights) <= tolerance:
+        return result, 1.0
+    size = float(np.sum(weights * w_des**2))
+    lo, hi, best = 0.0, 1.0, None
+    alpha = float(np.clip(np.sum(weights * result.wrench * w_des) / size, 0.0, 1.0))
+    for _ in range(bisections + 1):
+        if not lo < alpha < hi:
+            alpha = 0.5 * (lo + hi)
+        trial = solve(alpha * w_des)
+        if relative_residual(trial, alpha * w_des, weights) <= tolerance:
+            lo, best = alpha, trial
+        else:
+            hi = alpha
+        alpha = 0.5 * (lo + hi)
+    return (result, 1.0) if best is None else (best, lo)

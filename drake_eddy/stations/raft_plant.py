@@ -19,6 +19,7 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import PlanarJoint
 
 from drake_eddy.models_path import PACKAGE_NAME, add_package
+from drake_eddy.realism import truth_errors
 from drake_eddy.rig import coil_rotation, free_initial_pose
 
 
@@ -46,7 +47,9 @@ def AddRaftPlant(builder, scenario, time_step=None):
     ``planar`` variant: a PlanarJoint (x, y, yaw in the world's x-y plane) carries the raft with the
     object under it, in the tank; gravity acts normal to the plane (buoyancy balances it). ``free``
     variant: the object alone as a free 6-DOF body with zero gravity, at ``rig.free_initial_pose``
-    (module docstring). The plant is discrete with period ``time_step`` [s] (default
+    (module docstring). On the planar variant the object is welded under the raft's centre, or off it
+    by ``realism.truth_errors(scenario).object_offset`` (realism.calibration_errors.object_offset_std_m;
+    the controller believes it centred). The plant is discrete with period ``time_step`` [s] (default
     ``scenario.time_step``). Its output ports are computed from the current state, not sampled: a
     sampled port reports over a step the state at the step's end, so a sensor sampling it at t sees the
     pose of t + time_step.
@@ -78,8 +81,10 @@ def AddRaftPlant(builder, scenario, time_step=None):
         return RaftPlant(plant=plant, scene_graph=scene_graph, raft=body, object=body, X_RM=RigidTransform(),
                          variant=scenario.raft.variant)
     raft = plant.GetBodyByName("raft", raft_instance)
+    # The object hangs on the raft's axis, or off it by the drawn calibration error (realism).
+    offset = truth_errors(scenario).object_offset
     plant.WeldFrames(plant.GetFrameByName("object_mount", raft_instance),
-                     plant.GetFrameByName("mount", object_instance), RigidTransform())
+                     plant.GetFrameByName("mount", object_instance), RigidTransform(offset))
     X_RM = plant.GetFrameByName("marker", raft_instance).GetFixedPoseInBodyFrame()
     joint = plant.AddJoint(PlanarJoint("raft_planar", world, raft.body_frame(), damping=np.zeros(3)))
     joint.set_default_pose(np.asarray(scenario.raft.initial_xy, dtype=float), np.radians(scenario.raft.initial_yaw_deg))

@@ -5,12 +5,16 @@ import numpy as np
 import pytest
 
 from drake_eddy.control.allocation import (
+    MET_TOLERANCE,
     PLANAR_WEIGHTS,
     MultiAllocation,
     allocate,
     allocate_multi,
     frequency_slots,
+    relative_residual,
+    scaled_to_authority,
 )
+from drake_eddy.physics.bodies import RAFT, solid_sphere
 from drake_eddy.physics.wrench_model import continuous_wrench, induced_dipole_wrench, induced_dipole_wrench_multi
 
 COILS = np.array([[0.1, 0.1, -0.15], [-0.1, 0.1, -0.15], [-0.1, -0.1, -0.15], [0.1, -0.1, -0.15]])
@@ -204,9 +208,9 @@ def test_the_beat_averages_out_and_the_raft_barely_feels_it():
     and more) and the sums of the frequencies. Over the common period (2 s) the mean force is the sum of
     the coils' time-averaged forces (what the allocator predicts, in the truth model). The oscillating
     rest is not small as a force (here about twice the mean), but at 1 Hz and above it moves a free
-    0.5 kg raft (no drag, which only damps it further) by x(t) = -F_w / (m w^2) per frequency: about
-    15 micrometres in the plane here (the slowest beat, 1 Hz, averages out within 1 s), well under a
-    tenth of the 0.25 mm tracking target."""
+    raft (the foam raft with the copper sphere, 0.32 kg; no drag, which only damps it further) by
+    x(t) = -F_w / (m w^2) per frequency: micrometres in the plane (the slowest beat, 1 Hz, averages out
+    within 1 s), under a tenth of the 0.25 mm tracking target."""
     from drake_eddy.physics.dipole import MU0, dipole_field, dipole_field_gradient, rotating_dipole_phasor
     from drake_eddy.physics.wrench_model import polarizability
 
@@ -235,7 +239,7 @@ def test_the_beat_averages_out_and_the_raft_barely_feels_it():
     spectrum = np.fft.rfft(force - mean, axis=0)
     omega = 2 * np.pi * np.fft.rfftfreq(len(t), t[1] - t[0])
     assert np.all(np.abs(spectrum[omega < 2 * np.pi * 0.99]) < 1e-9 * np.abs(spectrum).max())  # nothing below 1 Hz
-    raft_mass = 0.5
+    raft_mass = RAFT.properties().mass + solid_sphere(R, 8960.0).mass  # the foam raft with the copper sphere
     response = np.where(omega > 0, -1.0 / (raft_mass * np.maximum(omega, 1e-9) ** 2), 0.0)[:, None]
     displacement = np.fft.irfft(spectrum * response, n=len(t), axis=0)
     planar = np.linalg.norm(displacement[:, :2], axis=1).max()
@@ -252,3 +256,49 @@ def test_a_canonical_model_passed_in_is_used_as_the_default_one():
         a = allocate_multi(p, w_des, COILS, R, SIGMA, BAND, M_MAX, PLANAR)
         b = allocate_multi(p, w_des, COILS, R, SIGMA, BAND, M_MAX, PLANAR, canonical=canonical_values)
         np.testing.assert_allclose(a.commands, b.commands, rtol=1e-9, atol=1e-12)
+
+
+def test_one_coil_while_it_meets_the_request_then_several_scaled_to_their_authority():
+    """With single_tolerance = MET_TOLERANCE (the Allocator's choice): a request one coil meets within
+    it is answered by one coil (the one-coil allocation's own answer); beyond one coil several come on.
+    Then "met" grows monotonically with the request's size, so scaled_to_authority over allocate_multi
+    finds the largest fraction met, against a scan of fractions (each solved alone), and that fraction
+    is at least the one-coil allocation's."""
+    p = np.array([0.02, -0.01, -0.03])
+    w_big = np.array([0, 0, 2e-7, 3e-4, 1e-4, 0])  # beyond one coil, within four
+    one_alpha = scaled_to_authority(lambda w: allocate(p, w, COILS, R, SIGMA, BAND[1], M_MAX, PLANAR,
+                                                         freq_bounds_hz=BAND), w_big, PLANAR)[1]
+
+    def multi(w):
+        return allocate_multi(p, w, COILS, R, SIGMA, BAND, M_MAX, PLANAR, single_tolerance=MET_TOLERANCE)
+    small = 0.5 * one_alpha * w_big
+    answer = multi(small)
+    assert len(answer.active) == 1 and relative_residual(answer, small, PLANAR) <= MET_TOLERANCE
+    fractions = np.linspace(0.01, 1.0, 100)
+    met = np.array([relative_residual(multi(a * w_big), a * w_big, PLANAR) <= MET_TOLERANCE for a in fractions])
+    largest = fractions[met].max()
+    assert np.all(met[fractions <= largest])  # monotone: every smaller fraction is met too
+    result, alpha = scaled_to_authority(multi, w_big, PLANAR)
+    assert largest - 1.0 / 64 - 0.01 <= alpha <= largest + 0.01
+    assert alpha > 1.3 * one_alpha and len(result.active) >= 2
+    check(result, p, alpha * w_big, PLANAR)
+
+
+def test_a_falling_strength_bound_bounds_every_coil_at_its_frequency():
+    """The voltage limit's bound (a V / sqrt(R^2 + (2 pi f L)^2): 34 A m^2 at 10 Hz, 31 at 11.5 Hz): no
+    active coil asks more than the bound at its own frequency, the prediction is still the sum of the
+    coils' wrenches, and the answer is never worse than the one-coil allocation under the same bound."""
+    def bound(freqs):
+        return 4.94 * 24.0 / np.sqrt(1.5**2 + (2 * np.pi * np.asarray(freqs, dtype=float) * 0.05) ** 2)
+    rng = np.random.default_rng(61)
+    several = 0
+    for p, w_des in requests(rng, 24):
+        result = allocate_multi(p, w_des, COILS, R, SIGMA, BAND, M_MAX, PLANAR, m_max_at=bound)
+        check(result, p, w_des, PLANAR)
+        on = result.active
+        assert np.all(result.commands[on, 0] <= bound(result.commands[on, 4]) * (1 + 1e-12))
+        one = allocate(p, w_des, COILS, R, SIGMA, BAND[1], M_MAX, PLANAR, freq_bounds_hz=BAND, m_max_at=bound)
+        met = (1e-6 * np.linalg.norm(np.sqrt(PLANAR) * w_des)) ** 2  # both met to the Newton tolerance
+        assert result.residual <= one.residual * (1 + 1e-9) + met
+        several += len(on) > 1
+    assert several >= 6
