@@ -148,10 +148,10 @@ def test_detumble_meets_its_target(tmp_path):
     "raft: {variant: free, initial_position: [-0.012, 0.008, -0.006], initial_rpy_deg: [-25.0, 15.0, 30.0]}",
     "object: {shape: copper_cuboid}\n"
     "raft: {variant: free, initial_position: [0.006, 0.006, -0.006], initial_rpy_deg: [0.0, 20.0, 10.0]}",
-], ids=["aluminium_15mm_40deg", "cuboid"])
+], ids=["aluminium_15mm_44deg", "cuboid"])
 def test_hold_meets_its_target_for_other_objects_and_offsets(text, tmp_path):
     """The hold's target, 1 mm and 1 deg at the end, from other starts and for other objects: an aluminium
-    sphere from 15.6 mm and 40 deg off, the copper cuboid (anisotropic truth model, a sphere of equal
+    sphere from 15.6 mm and 44 deg off, the copper cuboid (anisotropic truth model, a sphere of equal
     volume believed) from 10.4 mm and 22 deg."""
     scenario = load_scenario(MICROGRAVITY, "MicrogravityHold", text)
     tracking = run_experiment(scenario, tmp_path, progress=False)["tracking"]
