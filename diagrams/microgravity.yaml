@@ -78,9 +78,12 @@ MicrogravityDetumble:
 
 # Radius and conductivity unknown: an aluminium sphere (20 mm, 3.5e7 S/m), the controller starting from
 # the belief 30 mm and copper's 5.8e7 S/m, learning both online (SpatialAdaptiveEstimator: Gauss-Newton
-# on the acceleration loss over 50 windows of 2 x 2 s, 1 s apart, from the pose sensor's frames) while it
+# on the acceleration loss over 100 windows of 2 x 2 s, 1 s apart, from the pose sensor's frames) while it
 # follows a path that keeps turning (eight legs, each turning by 40-57 deg about a different axis while
 # moving 15-18 mm; the rotation is what separates r from sigma). The density is known (the material's).
+# 100 windows, not 50: with 50 the pose noise of seed 0 left the radius 4.2% off at the end (seeds 1-3:
+# within 1.5%); with 100, seeds 0-3 end within 2.3% (radius) and 1.2% (conductivity) here and on the
+# radius step, as the design study's Gauss-Newton x 100 cell did (README "Microgravity").
 MicrogravityAdaptive: &microgravity_adaptive
   <<: *microgravity
   object: {shape: aluminium_sphere, model: truth}
@@ -88,7 +91,7 @@ MicrogravityAdaptive: &microgravity_adaptive
     <<: *microgravity_controller
     radius: 0.03
     conductivity: 5.8e7
-    adaptive: {method: gauss_newton, loss: acceleration, window: 50, baseline: 2.0, stride: 1.0,
+    adaptive: {method: gauss_newton, loss: acceleration, window: 100, baseline: 2.0, stride: 1.0,
                max_radius_std: 1.0e-3, radius_bounds: [0.005, 0.06], conductivity_bounds: [1.0e7, 7.0e7],
                estimate_conductivity: true}
   trajectory: &turning_path
