@@ -2,6 +2,7 @@
 
 from pydrake.common.value import Value
 from pydrake.geometry import (
+    CalcVolume,
     ColorRenderCamera,
     DepthRenderCamera,
     MakeRenderEngineVtk,
@@ -9,6 +10,8 @@ from pydrake.geometry import (
     MeshcatVisualizerParams,
     RenderCameraCore,
     RenderEngineVtkParams,
+    Rgba,
+    Role,
 )
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
@@ -62,13 +65,47 @@ def vtk_cameras(camera_config):
             DepthRenderCamera(_shifted_core(depth.core(), shift), depth.depth_range()))
 
 
+def hide_translucent_from_cameras(station_plant):
+    """Removes the perception role of every translucent geometry of the plant (perception diffuse
+    alpha < 1: the tank's water, bottom and walls); illustration (Meshcat) keeps them. Returns the
+    colour (Rgba, opaque) the camera should clear to: the largest such geometry's (the water's), or None
+    if there is none.
+
+    Why: software OpenGL (what RenderEngineVtk gets on a machine without a GPU) shades every pixel of
+    the tank's large translucent faces, in several depth-peeling passes: a 640x480 frame of the rig took
+    22 ms with them and about a third of that without. Seen from above through the water, they only tint
+    what lies below the raft's marker, which the marker detection never reads; clearing to the water's
+    colour keeps the image's look."""
+    scene_graph, plant = station_plant.scene_graph, station_plant.plant
+    inspector = scene_graph.model_inspector()
+    largest, colour = -1.0, None
+    for geometry_id in inspector.GetAllGeometryIds(Role.kPerception):
+        properties = inspector.GetPerceptionProperties(geometry_id)
+        if not properties.HasProperty("phong", "diffuse"):
+            continue
+        diffuse = properties.GetProperty("phong", "diffuse")
+        if diffuse.a() >= 1.0:
+            continue
+        volume = CalcVolume(inspector.GetShape(geometry_id))
+        if volume > largest:
+            largest, colour = volume, Rgba(diffuse.r(), diffuse.g(), diffuse.b(), 1.0)
+        scene_graph.RemoveRole(plant.get_source_id(), geometry_id, Role.kPerception)
+    return colour
+
+
 def AddRenderedCamera(builder, station_plant, camera_config):
     """Adds RenderEngineVtk, an RgbdSensor from a Drake CameraConfig (``vtk_cameras``) and a zero-order
     hold sampling its colour image every 1/fps s (only colour is rendered); returns the hold, whose
-    output is the image (the pinhole image: AddCameraRealism adds the lens, the latency and the drops)."""
+    output is the image (the pinhole image: AddCameraRealism adds the lens, the latency and the drops).
+    The camera does not render translucent geometry; it clears to the water's colour instead
+    (``hide_translucent_from_cameras``)."""
     scene_graph = station_plant.scene_graph
+    background = hide_translucent_from_cameras(station_plant)
     if not scene_graph.HasRenderer(camera_config.renderer_name):
-        scene_graph.AddRenderer(camera_config.renderer_name, MakeRenderEngineVtk(RenderEngineVtkParams()))
+        params = RenderEngineVtkParams()
+        if background is not None:
+            params.default_clear_color = background.rgba[:3]
+        scene_graph.AddRenderer(camera_config.renderer_name, MakeRenderEngineVtk(params))
     color, depth = vtk_cameras(camera_config)
     sensor = builder.AddNamedSystem("camera", RgbdSensor(
         scene_graph.world_frame_id(), camera_config.X_PB.GetDeterministicValue(), color, depth))

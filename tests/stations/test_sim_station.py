@@ -364,3 +364,26 @@ def test_rendered_camera_has_the_declared_principal_point():
     color, depth = vtk_cameras(config)
     assert lit_centre(color) == (declared.center_x(), declared.center_y())
     assert depth.core().intrinsics().center_x() == color.core().intrinsics().center_x()
+
+
+def test_the_camera_does_not_render_the_translucent_tank_but_clears_to_the_water_colour():
+    """hide_translucent_from_cameras: no translucent perception geometry is left (the tank's water,
+    bottom and walls keep their illustration role for Meshcat), and the camera's background, where the
+    water was, is the water's colour from models/tank.sdf (0.35, 0.6, 0.9), unlit."""
+    from pydrake.geometry import Role
+
+
+    scenario = load_scenario(RIG, "OpenLoopCopperCamera")
+    station = MakeSimStation(scenario)
+    inspector = station.raft_plant.scene_graph.model_inspector()
+    perceived = [inspector.GetName(g) for g in inspector.GetAllGeometryIds(Role.kPerception)]
+    illustrated = [inspector.GetName(g) for g in inspector.GetAllGeometryIds(Role.kIllustration)]
+    assert "tank::water" in illustrated and not any(name.startswith("tank::") for name in perceived)
+    assert "raft::marker" in perceived and any(name.endswith("::coils") for name in perceived)
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    station.GetInputPort(contract.DIPOLE_COMMANDS).FixValue(context, np.zeros(20))
+    simulator.AdvanceTo(1e-3)  # the camera's first frame, at t = 0
+    image = np.asarray(station.GetOutputPort(contract.CAMERA_IMAGE).Eval(context).data)
+    corner = image[2, 2, :3].astype(float)  # the tank's corner: nothing in front of the water
+    np.testing.assert_allclose(corner, 255 * np.array([0.35, 0.6, 0.9]), atol=1.5)
