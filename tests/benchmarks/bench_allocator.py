@@ -120,7 +120,8 @@ def test_allocator_against_slsqp():
     out = Path("out/bench")
     out.mkdir(parents=True, exist_ok=True)
     (out / "allocator.json").write_text(json.dumps(result, indent=2))
-    assert result["speedup_median"] > 0
+    assert result["newton_median_s"] <= 1e-3 and result["speedup_median"] >= 50.0  # issue 17's targets
+    assert result["fraction_within_1pct_of_dense_search"] == 1.0 and result["fraction_newton_equal_or_better"] == 1.0
 
 
 def largest_force_met(solve, p, direction, lo=1e-7, hi=1e-2, halvings=18):

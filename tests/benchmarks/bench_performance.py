@@ -39,6 +39,13 @@ from drake_eddy.stations.raft_plant import AddRaftPlant
 from drake_eddy.stations.sim_station import plant_time_step, set_initial_velocity
 
 SQUARE = "diagrams/square.yaml"
+# Issue 17's targets; each test fails when its measured ratio misses its target (run on an otherwise idle
+# machine: the Dask ratio needs both cores).
+MAX_PLANT_RATIO = 70.0
+MAX_ALLOCATOR_MEDIAN_S = 1e-3
+MIN_CAMERA_REALTIME = 1.3
+MAX_RIG_LOOP_P99_MS = 10.0
+MIN_DASK_SPEEDUP = 1.8
 OUT = Path("out/bench")
 RESULTS = {}
 
@@ -183,7 +190,8 @@ def test_square_copper_against_the_bare_plant():
                            for row in rows]
     result["profiled"] = {"sim_s": profiled - 1.0, "wall_s": short_wall, **rest}
     save("square_copper", result)
-    assert result["ratio"] > 0
+    assert result["ratio"] <= MAX_PLANT_RATIO
+    assert result["allocator_in_loop_median_s"] <= MAX_ALLOCATOR_MEDIAN_S
 
 
 def find_system(diagram, name):
@@ -246,7 +254,7 @@ def test_rendered_camera_closed_loop():
           f"{costs['render']:.1f} ms, ArUco estimator {costs['aruco_estimator']:.1f} ms, other Python systems "
           f"{costs['other_python_systems']:.1f} ms, rest (Drake, plant, image copies) {costs['rest']:.1f} ms")
     save("rendered_camera", result)
-    assert wall > 0
+    assert result["realtime_factor"] >= MIN_CAMERA_REALTIME
 
 
 STACK = ("ArucoEstimator", "PoseSmoother", "WrenchController", "Allocator", "AdaptiveEstimator", "CommandGate")
@@ -301,7 +309,7 @@ def test_rig_loop_compute_per_camera_frame():
             print(f"  {name:<20s} CPU mean {cpu['per_system_mean_per_frame_ms'][name]:6.2f} ms a frame, p99 of the "
                   f"frames it runs in {cpu['per_system_p99_ms'][name]:6.2f} ms")
     save("rig_loop", result)
-    assert cpu["frames"] > 0
+    assert cpu["frames"] > 0 and cpu["p99_ms"] <= MAX_RIG_LOOP_P99_MS
 
 
 def watch_rows(path, stop, seen):
@@ -364,4 +372,5 @@ def test_dask_sweep_two_workers_against_one(tmp_path):
           f"two workers {walls[2]} s: {result['speedup']:.2f}x (target >= 1.8x); rows reached the CSV at "
           f"{arrivals} s of {last['wall_s']:.1f} s (two workers)")
     save("dask_sweep", result)
-    assert result["speedup"] > 0
+    assert result["speedup"] >= MIN_DASK_SPEEDUP
+    assert min(last["row_arrivals_s"]) < 0.75 * last["wall_s"]  # rows stream in as trials finish
