@@ -659,6 +659,16 @@ def allocate_multi(p_W, w_des, coil_positions, radius, conductivity, freq_bounds
     return multi if multi.residual < single.residual else as_multi
 
 
+def may_allocate(w_des, state, radius, conductivity, staleness, max_staleness, usable):
+    """The allocators' safety rule (systems.allocator, systems.spatial_allocator): True only when the
+    request ``w_des``, the estimated ``state``, the believed ``radius`` [m] and ``conductivity`` [S/m] and
+    the pose's ``staleness`` [s] are all finite, radius > 0, conductivity >= 0, the pose is at most
+    ``max_staleness`` s old and some coil is ``usable`` (bool (N,)); otherwise every coil goes off."""
+    inputs = np.concatenate([np.ravel(w_des), np.ravel(state), [radius, conductivity, staleness]])
+    return bool(np.all(np.isfinite(inputs)) and radius > 0 and conductivity >= 0 and staleness <= max_staleness
+                and np.any(usable))
+
+
 # --- Requests beyond the coils' authority -----------------------------------------------------------------
 
 def relative_residual(result, w_des, weights):

@@ -12,6 +12,7 @@ from drake_eddy.control.allocation import (
     allocate,
     allocate_canonical,
     allocate_multi,
+    may_allocate,
     scaled_to_authority,
 )
 from drake_eddy.physics.checks import check_positive
@@ -124,10 +125,7 @@ class Allocator(LeafSystem):
                   else np.ones(len(self._coils), dtype=bool))
         commands = np.zeros((len(self._coils), COMMAND_SIZE))
         info = AllocationInfo(allocation_off_info())
-        inputs = np.concatenate([w_des, state, [radius, conductivity, staleness]])
-        safe = (np.all(np.isfinite(inputs)) and radius > 0 and conductivity >= 0
-                and staleness <= self._max_staleness and np.any(usable))
-        if safe:
+        if may_allocate(w_des, state, radius, conductivity, staleness, self._max_staleness, usable):
             start = time.perf_counter()
             pose = PlanarState(state)
             coils = np.flatnonzero(usable)  # solve over the healthy coils, then map back

@@ -6,7 +6,7 @@ import time
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_eddy.control.allocation import MIN_SEPARATION_HZ, allocate, allocate_multi
+from drake_eddy.control.allocation import MIN_SEPARATION_HZ, allocate, allocate_multi, may_allocate
 from drake_eddy.physics.checks import check_positive, check_positives
 from drake_eddy.signals import (
     COMMAND_SIZE,
@@ -96,10 +96,7 @@ class SpatialAllocator(LeafSystem):
                   else np.ones(len(self._coils), dtype=bool))
         commands = np.zeros((len(self._coils), COMMAND_SIZE))
         info = AllocationInfo(allocation_off_info())
-        inputs = np.concatenate([w_des, state, [radius, conductivity, staleness]])
-        safe = (np.all(np.isfinite(inputs)) and radius > 0 and conductivity >= 0
-                and staleness <= self._max_staleness and np.any(usable))
-        if safe:
+        if may_allocate(w_des, state, radius, conductivity, staleness, self._max_staleness, usable):
             start = time.perf_counter()
             coils = np.flatnonzero(usable)  # solve over the healthy coils, then map back
             result = self.solve(state[FREE_POSITION], w_des, radius, conductivity, self._coils[coils])

@@ -553,3 +553,16 @@ def test_a_falling_strength_bound_moves_the_frequency_down_and_meets_what_each_f
         assert bounded.residual <= np.sum(PLANAR * (w_des - realised) ** 2) * (1 + 1e-9)
         lower += bounded.freq_hz < plain.freq_hz
     assert lower >= 4
+
+
+def test_may_allocate_is_the_safety_rule():
+    """Every coil off unless the inputs are finite, the belief physical, the pose fresh and a coil usable."""
+    from drake_eddy.control.allocation import may_allocate
+
+    good = dict(w_des=np.full(6, 1e-6), state=np.zeros(6), radius=0.02, conductivity=5.8e7, staleness=0.1,
+                max_staleness=0.5, usable=np.array([False, True]))
+    assert may_allocate(**good)
+    for key, value in (("w_des", np.array([0, 0, np.nan, 0, 0, 0])), ("state", np.array([np.inf, 0, 0, 0, 0, 0])),
+                       ("radius", 0.0), ("radius", np.nan), ("conductivity", -1.0), ("staleness", 0.6),
+                       ("staleness", np.nan), ("usable", np.zeros(2, dtype=bool))):
+        assert not may_allocate(**{**good, key: value}), key
