@@ -361,6 +361,21 @@ def online_step(method, samples, params, mass_model, bounds, weights=None, loss=
     return new, velocity
 
 
+def estimator_update(method, samples, params, mass_model, bounds, weights=None, loss="acceleration", velocity=None,
+                     *, estimate_conductivity=True, max_radius_std=None, max_relative_step=None):
+    """The online estimators' update (systems.adaptive_estimator, systems.spatial_adaptive_estimator): one
+    ``online_step`` within ``bounds``, the conductivity held at ``params[1]`` unless
+    ``estimate_conductivity``. Returns (params projected onto the box, velocity (2,)), or None when the
+    step is not finite (the estimate is then kept)."""
+    if not estimate_conductivity:
+        bounds = type(bounds)(radius=bounds.radius, conductivity=(params[1], params[1]))
+    new, velocity = online_step(method, samples, params, mass_model, bounds, weights, loss, velocity=velocity,
+                                max_radius_std=max_radius_std, max_relative_step=max_relative_step)
+    if not np.all(np.isfinite(new)):
+        return None
+    return bounds.project(new), velocity
+
+
 def identify_batch(samples, initial, mass_model, bounds, weights=None, loss="acceleration"):
     """Batch identification (the paper's Eq. 20): argmin over the box of the summed loss, by scipy's
     bounded trust-region least squares with the analytic Jacobian, from ``initial``. Returns params."""

@@ -6,7 +6,7 @@ from pydrake.systems.framework import LeafSystem
 from drake_eddy.control.adaptive import (  # noqa: F401 (window_kernel: re-exported, its earlier home)
     METHODS,
     WindowSamples,
-    online_step,
+    estimator_update,
     window_kernel,
 )
 from drake_eddy.physics.checks import check_positives
@@ -169,13 +169,10 @@ class AdaptiveEstimator(LeafSystem):
         samples = self.samples(records[records[:, _T] > 0])
         if samples is None or len(samples) < self._min_samples:
             return
-        bounds = self._bounds
-        if not self._estimate_conductivity:
-            bounds = type(bounds)(radius=bounds.radius, conductivity=(params[1], params[1]))
         velocity = context.get_discrete_state(self._momentum).get_value().copy()
-        new, velocity = online_step(self._method, samples, params, self._mass_model, bounds, self._weights, self._loss,
-                                    velocity=velocity, max_radius_std=self._max_radius_std,
-                                    max_relative_step=self._max_relative_step)
-        if np.all(np.isfinite(new)):
-            discrete_state.get_mutable_vector(self._params).set_value(bounds.project(new))
-            discrete_state.get_mutable_vector(self._momentum).set_value(velocity)
+        update = estimator_update(self._method, samples, params, self._mass_model, self._bounds, self._weights,
+                                  self._loss, velocity, estimate_conductivity=self._estimate_conductivity,
+                                  max_radius_std=self._max_radius_std, max_relative_step=self._max_relative_step)
+        if update is not None:
+            discrete_state.get_mutable_vector(self._params).set_value(update[0])
+            discrete_state.get_mutable_vector(self._momentum).set_value(update[1])

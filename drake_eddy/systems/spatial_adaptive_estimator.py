@@ -4,7 +4,7 @@
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_eddy.control.adaptive import METHODS, online_step
+from drake_eddy.control.adaptive import METHODS, estimator_update
 from drake_eddy.control.spatial_adaptive import RECORD_TIME, record_size, spatial_record, spatial_window_samples
 from drake_eddy.physics.checks import check_positives
 from drake_eddy.signals import (
@@ -136,14 +136,11 @@ class SpatialAdaptiveEstimator(LeafSystem):
         samples = self.samples(context)
         if samples is None or len(samples) < self._min_samples:
             return
-        bounds = self._bounds
-        if not self._estimate_conductivity:
-            bounds = type(bounds)(radius=bounds.radius, conductivity=(params[1], params[1]))
         velocity = context.get_discrete_state(self._momentum).get_value().copy()
-        new, velocity = online_step(self._method, samples, params, self._mass_model, bounds, self._weights, self._loss,
-                                    velocity=velocity, max_radius_std=self._max_radius_std,
-                                    max_relative_step=self._max_relative_step)
-        if np.all(np.isfinite(new)):
-            discrete_state.get_mutable_vector(self._params).set_value(bounds.project(new))
-            discrete_state.get_mutable_vector(self._momentum).set_value(velocity)
+        update = estimator_update(self._method, samples, params, self._mass_model, self._bounds, self._weights,
+                                  self._loss, velocity, estimate_conductivity=self._estimate_conductivity,
+                                  max_radius_std=self._max_radius_std, max_relative_step=self._max_relative_step)
+        if update is not None:
+            discrete_state.get_mutable_vector(self._params).set_value(update[0])
+            discrete_state.get_mutable_vector(self._momentum).set_value(update[1])
 

@@ -8,6 +8,7 @@ from drake_eddy.control.adaptive import (
     MassModel,
     Samples,
     WindowSamples,
+    estimator_update,
     gauss_newton_step,
     identify_batch,
     loss_and_gradient,
@@ -206,3 +207,20 @@ def test_radius_std_is_the_spread_of_the_least_squares_radius():
         assert moved[0] != params[0]  # unguarded, the step follows the noise
     new, accepted = gauss_newton_step(weak, params, model, fixed, weights, max_radius_std=1e-3)
     np.testing.assert_array_equal(new, params)
+
+
+def test_estimator_update_holds_sigma_when_told_and_keeps_the_estimate_on_a_non_finite_step():
+    """estimator_update: with estimate_conductivity=False the conductivity stays at the current estimate
+    (not the box's), the radius moves towards the truth; non-finite samples leave the estimate as it was."""
+    samples, model, bounds = free_sphere_samples(), MassModel.sphere(DENSITY), Bounds()
+    start = np.array([0.03, 4e7])
+    for method in ("gauss_newton", "momentum"):
+        new, velocity = estimator_update(method, samples, start, model, bounds, estimate_conductivity=False)
+        assert new[1] == 4e7 and new[0] < 0.03 and velocity.shape == (2,)
+        both, _ = estimator_update(method, samples, start, model, bounds)
+        assert both[1] != 4e7 and np.all(both >= bounds.low) and np.all(both <= bounds.high)
+    broken = Samples(samples.p, samples.v0, np.full_like(samples.v1, np.nan), samples.dt, samples.coil,
+                     samples.strength, samples.axis, samples.freq_hz)
+    for method in ("gauss_newton", "gradient"):
+        update = estimator_update(method, broken, start, model, bounds)
+        assert update is None or np.array_equal(update[0], start)  # never a non-finite estimate
