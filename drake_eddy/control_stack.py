@@ -103,6 +103,18 @@ def drag_coefficients(drag_config):
     return (d.linear, d.quadratic, d.angular_linear, d.angular_quadratic)
 
 
+def _export_stack_outputs(builder, gate, smoother, controller, allocator, belief):
+    """The outputs both stacks export, in this order: the gated dipole commands (contract.DIPOLE_COMMANDS),
+    estimated_state, staleness, reference, desired_wrench, allocation_info and object_parameters."""
+    builder.ExportOutput(gate.GetOutputPort("dipole_commands"), contract.DIPOLE_COMMANDS)
+    builder.ExportOutput(smoother.GetOutputPort("estimated_state"), "estimated_state")
+    builder.ExportOutput(smoother.GetOutputPort("staleness"), "staleness")
+    builder.ExportOutput(controller.GetOutputPort("reference"), "reference")
+    builder.ExportOutput(controller.GetOutputPort("desired_wrench"), "desired_wrench")
+    builder.ExportOutput(allocator.GetOutputPort("allocation_info"), "allocation_info")
+    builder.ExportOutput(belief.get_output_port(), "object_parameters")
+
+
 def MakeControlStack(scenario):
     """The control stack Diagram for ``scenario`` (which must have ``controller`` and ``trajectory``)."""
     config = scenario.controller
@@ -178,13 +190,7 @@ def MakeControlStack(scenario):
     builder.ExportInput(gate.GetInputPort("stop"), OPERATOR_STOP)
     builder.ConnectInput(OPERATOR_STOP, controller.GetInputPort("stop"))  # the integral holds while stopped
     builder.ExportInput(controller.GetInputPort("reference_clock"), OPERATOR_REFERENCE_CLOCK)
-    builder.ExportOutput(gate.GetOutputPort("dipole_commands"), contract.DIPOLE_COMMANDS)
-    builder.ExportOutput(smoother.GetOutputPort("estimated_state"), "estimated_state")
-    builder.ExportOutput(smoother.GetOutputPort("staleness"), "staleness")
-    builder.ExportOutput(controller.GetOutputPort("reference"), "reference")
-    builder.ExportOutput(controller.GetOutputPort("desired_wrench"), "desired_wrench")
-    builder.ExportOutput(allocator.GetOutputPort("allocation_info"), "allocation_info")
-    builder.ExportOutput(belief.get_output_port(), "object_parameters")
+    _export_stack_outputs(builder, gate, smoother, controller, allocator, belief)
     stack = builder.Build()
     stack.set_name("control_stack")
     return stack
@@ -256,13 +262,7 @@ def _MakeFreeControlStack(scenario):
     gate = builder.AddNamedSystem("operator_gate", CommandGate(len(coils)))  # the operator's stop
     builder.Connect(allocator.GetOutputPort("dipole_commands"), gate.GetInputPort("dipole_commands"))
     builder.ExportInput(gate.GetInputPort("stop"), OPERATOR_STOP)
-    builder.ExportOutput(gate.GetOutputPort("dipole_commands"), contract.DIPOLE_COMMANDS)
-    builder.ExportOutput(smoother.GetOutputPort("estimated_state"), "estimated_state")
-    builder.ExportOutput(smoother.GetOutputPort("staleness"), "staleness")
-    builder.ExportOutput(controller.GetOutputPort("reference"), "reference")
-    builder.ExportOutput(controller.GetOutputPort("desired_wrench"), "desired_wrench")
-    builder.ExportOutput(allocator.GetOutputPort("allocation_info"), "allocation_info")
-    builder.ExportOutput(belief.get_output_port(), "object_parameters")
+    _export_stack_outputs(builder, gate, smoother, controller, allocator, belief)
     builder.ExportOutput(controller.GetOutputPort("controller_mode"), "controller_mode")
     stack = builder.Build()
     stack.set_name("control_stack")
