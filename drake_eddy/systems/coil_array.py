@@ -30,6 +30,9 @@ def realisable_dipoles(commands, coils, m_max, max_freq_hz=np.inf):
     return out
 
 
+MEMO_SIZE = 64
+"""CoilArray's memo of pure functions of the command: at most this many values."""
+
 class CoilArray(LeafSystem):
     """N Omnimagnets driven by rotating-dipole commands: the amplifiers' limits, the current loop's lag,
     the windings' heat and the coils' faults, as the coil driver has them on the rig.
@@ -119,27 +122,26 @@ class CoilArray(LeafSystem):
             failed[coil] |= start <= t < end
         return failed
 
+    def _memoised(self, key, compute):
+        """``compute()``, remembered under ``key`` (at most MEMO_SIZE values, then forgotten all at once)."""
+        value = self._memo.get(key)
+        if value is None:
+            if len(self._memo) >= MEMO_SIZE:
+                self._memo.clear()
+            value = self._memo[key] = compute()
+        return value
+
     def _realisable(self, command):
         """``realisable_dipoles`` of ``command`` (5N,), memoised on the command's bytes (a pure function of
         the command, which the controller changes a few times a second while this runs every period)."""
-        key = command.tobytes()
-        target = self._memo.get(key)
-        if target is None:
-            if len(self._memo) >= 64:
-                self._memo.clear()
-            target = self._memo[key] = realisable_dipoles(command, self._coils, self._m_max, self._max_freq_hz)
-        return target.copy()
+        return self._memoised(command.tobytes(), lambda: realisable_dipoles(command, self._coils, self._m_max,
+                                                                          self._max_freq_hz)).copy()
 
     def _unit_mean_square(self, k, axis):
         """2 ``rotating_mean_square_currents`` (3,) [A^2] of coil k at unit strength about ``axis``,
         memoised on the axis (M^2 / 2 times it is the mean square at strength M)."""
-        key = (k, axis.tobytes())
-        value = self._memo.get(key)
-        if value is None:
-            if len(self._memo) >= 64:
-                self._memo.clear()
-            value = self._memo[key] = 2.0 * self._coils[k].rotating_mean_square_currents(axis, 1.0)
-        return value
+        coil = self._coils[k]
+        return self._memoised((k, axis.tobytes()), lambda: 2.0 * coil.rotating_mean_square_currents(axis, 1.0))
 
     def _update(self, context, discrete_state):
         n = len(self._coils)
