@@ -330,6 +330,10 @@ def _free_variant_problems(scenario):
         value = getattr(raft, key)
         if value is not None:
             _numbers(f"raft.{key}", value, count, problems)
+    _numbers("raft.initial_xy", raft.initial_xy, 2, problems)
+    _numbers("raft.initial_velocity", raft.initial_velocity, 3, problems)
+    if not math.isfinite(raft.initial_yaw_deg):
+        problems.append(f"raft.initial_yaw_deg: must be finite, got {raft.initial_yaw_deg!r}")
     if not free:
         for key in ("initial_position", "initial_rpy_deg"):
             if getattr(raft, key) is not None:

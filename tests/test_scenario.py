@@ -73,6 +73,10 @@ def test_default_rig_matches_the_issue():
     ("time_step: -0.01", ["time_step"]),
     ("open_loop: {commands: [[40, 0, 1, 0]]}", ["open_loop.commands[0]"]),
     ("sensor: {dropout_probability: 1.5}", ["sensor.dropout_probability"]),
+    ("raft: {initial_xy: [.nan, 0.0]}", ["raft.initial_xy", "finite"]),
+    ("raft: {initial_xy: [0.0]}", ["raft.initial_xy", "2 finite numbers"]),
+    ("raft: {initial_yaw_deg: .inf}", ["raft.initial_yaw_deg", "finite"]),
+    ("raft: {initial_velocity: [0.0, .nan, 0.0]}", ["raft.initial_velocity", "finite"]),
 ])
 def test_bad_scenario_text_names_the_key_and_the_file(text, names):
     with pytest.raises(ScenarioError) as error:
