@@ -1,0 +1,159 @@
+"""Online estimate of the gains between the wrench the coils realise and the one the controller's model
+predicts (pure numpy).
+
+The allocator realises a wrench through the controller's belief, the sphere model. For a body it does not
+hold exactly (a cylinder, a cuboid, a sphere of another size) the realised planar wrench is, to first
+order, the model's times a gain per group: g_tau for the yaw torque tau_z and g_f for the planar force
+(f_x, f_y). The planar dynamics of the raft with the believed mass matrix diag(I_zz, m, m) and the
+believed water drag D(V) then read, per component c of [tau_z, f_x, f_y],
+
+    M_c dV_c/dt = g u_c + D_c(V) + d_c,
+
+with u the model wrench the allocator was asked for and d_c an unknown constant (an unbelieved drag, a
+current: what the integral action takes up). Both sides pass through the same first-order low-pass
+filter of time constant ``filter_time`` (the acceleration as a difference of the smoothed velocity, so
+nothing is differentiated twice), and g is the slope of the filtered y_c = M_c a_c - D_c against the
+filtered u_c, with exponential forgetting over ``forgetting_time``, the constant d_c taken out per
+component (covariances, not ratios: a disturbance does not bias them). The two force components share
+their gain.
+
+In a closed loop the request u feeds back the measured velocity, whose noise is also in y; least squares
+of y on u is then biased (and a biased gain changes the loop that produces the next samples: on a Block U
+it ran away to the bound). The slope is therefore the instrumental-variable estimate
+g = cov(z, y) / cov(z, u), with the instrument z the request's feed-forward part (the believed mass times
+the reference's acceleration plus the drag feed-forward: it moves u and owes nothing to the measurement
+noise). Without an instrument it is least squares (z = u).
+
+A gain is accepted only while the samples determine it: its standard error, from the fit's residual
+and the effective number of independent samples (the forgetting window over twice the filter time),
+must be at most ``max_std``; otherwise the last accepted value is kept (1 at the start: the model). On
+the edges of a square the yaw torque asked is nearly zero and its gain is held from the last turn. The
+gains stay within ``bounds``.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+GAIN_SIZE = 2
+"""The gains [g_tau, g_f]: yaw torque and planar force."""
+
+COMPONENTS = 3
+"""The planar components [tau_z, f_x, f_y] (velocities [yaw_rate, v_x, v_y])."""
+_GROUPS = (slice(0, 1), slice(1, 3))  # the components of g_tau and of g_f
+
+MIN_INDEPENDENT = 10.0
+"""The fewest effectively independent samples (weight x period / (2 filter_time)) behind a standard error:
+with fewer, a fit can look exact by chance."""
+
+# The estimator's state: [steps since a reset, V_prev (3), a_f (3), u_f (3), D_f (3), z_f (3), sums (3 x 10),
+# gains (2)]
+_STEPS, _V, _A, _U, _D, _Z = 0, slice(1, 4), slice(4, 7), slice(7, 10), slice(10, 13), slice(13, 16)
+_SUMS_PER_COMPONENT = 10  # [1, z, u, y, z z, z u, z y, u u, u y, y y], weighted
+_SUMS = slice(16, 16 + _SUMS_PER_COMPONENT * COMPONENTS)
+_GAINS = slice(_SUMS.stop, _SUMS.stop + GAIN_SIZE)
+STATE_SIZE = _GAINS.stop
+
+
+@dataclass(frozen=True)
+class GainSettings:
+    """``filter_time`` [s] of the low-pass filter on both sides, ``forgetting_time`` [s] of the least
+    squares, ``max_std`` the largest standard error of an accepted gain, ``bounds`` (lo, hi) on the gains
+    (see the module docstring)."""
+    filter_time: float = 5.0
+    forgetting_time: float = 300.0
+    max_std: float = 0.05
+    bounds: tuple = (0.25, 4.0)
+
+    def __post_init__(self):
+        for name in ("filter_time", "forgetting_time", "max_std"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        lo, hi = (float(b) for b in np.asarray(self.bounds, dtype=float).reshape(2))
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= 1 <= hi):
+            raise ValueError(f"bounds must be (lo, hi) with 0 < lo <= 1 <= hi, got {self.bounds!r}")
+        object.__setattr__(self, "bounds", (lo, hi))
+
+
+def initial_gain_state():
+    """The estimator's state at the start: no samples, both gains 1 (the model as it is)."""
+    state = np.zeros(STATE_SIZE)
+    state[_GAINS] = 1.0
+    return state
+
+
+def gains_of(state):
+    """The accepted gains [g_tau, g_f] (2) of an estimator ``state``."""
+    return np.array(state[_GAINS])
+
+
+def gain_fit(sums, filter_time, period):
+    """(gain (2), standard error (2)) of the fit held in ``sums`` (3, 10) (see ``update_gains``): per
+    group, the instrumental-variable slope cov(z, y) / cov(z, u) with a constant per component, and its
+    standard error sqrt(var(r) var(z) / (n cov(z, u)^2)) (r = y - g u, n the effectively independent
+    samples); NaN where the instrument did not move the request, and a NaN error with fewer than
+    MIN_INDEPENDENT samples."""
+    n, sz, su, sy, szz, szu, szy, suu, suy, syy = sums.T
+    safe = np.where(n > 0, n, 1.0)
+
+    def covariance(sab, sa, sb):
+        return np.where(n > 0, sab - sa * sb / safe, 0.0)  # n times the weighted covariance
+
+    var_z, cov_zu, cov_zy = covariance(szz, sz, sz), covariance(szu, sz, su), covariance(szy, sz, sy)
+    var_u, cov_uy, var_y = covariance(suu, su, su), covariance(suy, su, sy), covariance(syy, sy, sy)
+    gain, std = np.full(GAIN_SIZE, np.nan), np.full(GAIN_SIZE, np.nan)
+    for i, group in enumerate(_GROUPS):
+        weight, zu = n[group].sum(), cov_zu[group].sum()
+        if not (weight > 0 and var_z[group].sum() > 0 and abs(zu) > 0):
+            continue
+        g = cov_zy[group].sum() / zu
+        gain[i] = g
+        independent = weight * period / (2.0 * filter_time)  # filtered samples are correlated
+        if independent < MIN_INDEPENDENT:
+            continue
+        residual = max(var_y[group].sum() - 2 * g * cov_uy[group].sum() + g * g * var_u[group].sum(), 0.0)
+        std[i] = np.sqrt(residual * var_z[group].sum() / zu**2 / (independent - 2.0))
+    return gain, std
+
+
+def update_gains(state, velocity, model_wrench, drag, inertia, period, settings, valid=True, *, instrument=None):
+    """One step of the estimator: the new state (STATE_SIZE,).
+
+    ``velocity`` [yaw_rate, v_x, v_y] (3) [rad/s, m/s] measured now; ``model_wrench`` [tau_z, f_x, f_y]
+    (3) [N m, N] the model wrench asked over the ``period`` [s] just ended; ``drag`` (3) the believed
+    drag wrench at ``velocity`` (zero: none believed); ``inertia`` [I_zz, m, m] the believed mass matrix
+    [kg m^2, kg]; ``settings`` a GainSettings; ``instrument`` (3) the feed-forward part of
+    ``model_wrench`` (None: the request itself, least squares). ``valid`` false (a stale pose, the coils
+    off, a request the allocator did not meet): the filters restart, and the sums and gains are kept."""
+    s = np.array(state, dtype=float)
+    v, u, D = (np.asarray(x, dtype=float).reshape(COMPONENTS) for x in (velocity, model_wrench, drag))
+    z = u if instrument is None else np.asarray(instrument, dtype=float).reshape(COMPONENTS)
+    if not (valid and all(np.all(np.isfinite(x)) for x in (v, u, D, z))):
+        s[_STEPS] = 0.0
+        return s
+    steps = s[_STEPS]
+    s[_STEPS] = steps + 1
+    if steps == 0:  # the first velocity after a restart: nothing to difference yet
+        s[_V] = v
+        return s
+    accel = (v - s[_V]) / period
+    s[_V] = v
+    if steps == 1:  # the filters start at the first sample
+        s[_A], s[_U], s[_D], s[_Z] = accel, u, D, z
+    else:
+        alpha = 1.0 - np.exp(-period / settings.filter_time)
+        for part, x in ((_A, accel), (_U, u), (_D, D), (_Z, z)):
+            s[part] += alpha * (x - s[part])
+    if steps * period < 3.0 * settings.filter_time:  # the filters' start has not decayed yet
+        return s
+    y = np.asarray(inertia, dtype=float) * s[_A] - s[_D]
+    x, w = s[_U], s[_Z]
+    decay = np.exp(-period / settings.forgetting_time)
+    sums = s[_SUMS].reshape(COMPONENTS, _SUMS_PER_COMPONENT)
+    sums[:] = decay * sums + np.stack([np.ones(COMPONENTS), w, x, y, w * w, w * x, w * y, x * x, x * y, y * y], 1)
+    s[_SUMS] = sums.reshape(-1)
+    gain, std = gain_fit(sums, settings.filter_time, period)
+    accept = np.isfinite(gain) & (std <= settings.max_std)
+    s[_GAINS] = np.where(accept, np.clip(gain, *settings.bounds), s[_GAINS])
+    return s
