@@ -104,12 +104,14 @@ SquareCylinderAdaptive:
 SquareCopperPaperController: &paper_controller
   <<: *square_copper
   controller: {period: 0.2, allocator: continuous, position_bandwidth: 0.15, yaw_bandwidth: 0.3,
-               feed_forward_drag: false, integral_bandwidth: 0.0, switch_margin: null, scale_infeasible: false}
+               feed_forward_drag: false, integral_bandwidth: 0.0, switch_margin: null, scale_infeasible: false,
+               wrench_gain: null}
 
 SquareCopperCanonicalPaperController:
   <<: *paper_controller
   controller: {period: 0.2, allocator: canonical, position_bandwidth: 0.15, yaw_bandwidth: 0.3,
-               feed_forward_drag: false, integral_bandwidth: 0.0, switch_margin: null, scale_infeasible: false}
+               feed_forward_drag: false, integral_bandwidth: 0.0, switch_margin: null, scale_infeasible: false,
+               wrench_gain: null}
 
 # Several coils at once (issue 15): each active coil at its own frequency within rig.freq_bounds_hz
 # (8.5-11.5 Hz by default), at least 1 Hz apart (control.allocation.allocate_multi).

@@ -107,9 +107,23 @@ def coil_switches(coil):
     return int(np.count_nonzero(on[1:] != on[:-1]))
 
 
+def wrench_gain_summary(data):
+    """The controller's wrench-gain estimate (control.wrench_gain) from the log's ``wrench_gains``:
+    per gain (``torque``: g_tau, ``force``: g_f) the final value and the time [s] it first left 1 (None:
+    never, the model was kept)."""
+    t, gains = data["wrench_gains_t"], data["wrench_gains"]
+    summary = {}
+    for i, name in enumerate(("torque", "force")):
+        moved = np.flatnonzero(gains[:, i] != 1.0)
+        summary[f"{name}_final"] = float(gains[-1, i])
+        summary[f"{name}_first_estimate_s"] = float(t[moved[0]]) if len(moved) else None
+    return summary
+
+
 def summarize(scenario, data, wall_time_s):
     """The run's summary (summary.json): the scenario's kind, times, the raft's motion, the largest
-    eddy-current wrench and, in closed loop, the tracking errors, the allocator and the estimate."""
+    eddy-current wrench and, in closed loop, the tracking errors, the allocator, the estimate and the
+    controller's wrench gains."""
     valid = data["marker_pose"][:, _VALID] > 0  # the noise-free marker pose, valid from its first frame
     pose = data["marker_pose"][valid]
     xy = pose[:, MEASUREMENT_POSITION][:, :2]
@@ -157,6 +171,8 @@ def summarize(scenario, data, wall_time_s):
             summary["detumble"] = detumble_summary(scenario, data)
         if scenario.controller.adaptive is not None:
             summary["estimate"] = estimate_summary(scenario, data)
+        if scenario.controller.wrench_gain is not None and "wrench_gains" in data:
+            summary["wrench_gain"] = wrench_gain_summary(data)
         spatial = scenario.controller.spatial
         summary["allocator"] = {
             "method": scenario.controller.allocator if scenario.raft.variant != "free" else (

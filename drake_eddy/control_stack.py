@@ -9,7 +9,9 @@
   ``coils.dipoles`` (5N), the realised dipoles;
 - output ``coils.dipole_commands`` (5N), for the station's input of the same name;
 - outputs for logs: ``estimated_state`` (6), ``staleness`` (1), ``reference`` (6),
-  ``desired_wrench`` (6), ``allocation_info`` (4) and ``object_parameters`` (2, the belief).
+  ``desired_wrench`` (6, asked of the allocator's model), ``allocation_info`` (4),
+  ``object_parameters`` (2, the belief) and ``wrench_gains`` (2, [g_tau, g_f]: the controller's estimate
+  of the realised-to-model wrench, control.wrench_gain; 1, 1 with ``controller.wrench_gain: null``).
 - optional operator inputs (systems.operator_panel; unconnected, the stack runs as without them):
   ``operator.stop`` (1: every coil commanded off, by a CommandGate after the allocator) and
   ``operator.reference_clock`` (signals.ReferenceClock: the clock by which the controller samples its
@@ -22,7 +24,7 @@ pose is stale or the coils are off (by the allocator or by the operator).
 On the free variant (``raft.variant: free``, the microgravity study) the stack is the 6-DOF one
 (``_MakeFreeControlStack``): FreePoseSmoother -> SpatialWrenchController -> SpatialAllocator (+
 SpatialAdaptiveEstimator), with the same ports, ``estimated_state`` and ``reference`` then 13
-(signals.FreeState), and one more output, ``controller_mode`` (1); of the operator inputs it has
+(signals.FreeState), ``controller_mode`` (1) instead of ``wrench_gains``; of the operator inputs it has
 ``operator.stop`` (the SpatialWrenchController keeps its own clock).
 """
 
@@ -46,6 +48,7 @@ from drake_eddy.rig import (
     object_height,
     object_offset_in_marker,
 )
+from drake_eddy.scenario import wrench_gain_settings
 from drake_eddy.stations import contract
 from drake_eddy.systems.adaptive_estimator import AdaptiveEstimator
 from drake_eddy.systems.allocator import Allocator
@@ -167,7 +170,9 @@ def MakeControlStack(scenario):
         drag=drag_coefficients(believed_drag) if config.feed_forward_drag else None,
         integral_bandwidth=config.integral_bandwidth, integral_max_acceleration=config.integral_max_acceleration,
         integral_band=config.integral_band, max_staleness=config.max_staleness,
-        integral_rate_band=config.integral_rate_band))
+        integral_rate_band=config.integral_rate_band,
+        wrench_gain=wrench_gain_settings(config.wrench_gain) if config.wrench_gain is not None else None,
+        allocation_weights=allocation_weights(config)))
     allocator = builder.AddNamedSystem("allocator", Allocator(
         coils, rig.freq_hz, allocator_m_max(rig), allocation_weights(config), object_z, config.period,
         method=config.allocator, max_staleness=config.max_staleness, offset=0.5 * config.period,
@@ -191,6 +196,7 @@ def MakeControlStack(scenario):
     builder.ConnectInput(OPERATOR_STOP, controller.GetInputPort("stop"))  # the integral holds while stopped
     builder.ExportInput(controller.GetInputPort("reference_clock"), OPERATOR_REFERENCE_CLOCK)
     _export_stack_outputs(builder, gate, smoother, controller, allocator, belief)
+    builder.ExportOutput(controller.GetOutputPort("wrench_gains"), "wrench_gains")
     stack = builder.Build()
     stack.set_name("control_stack")
     return stack

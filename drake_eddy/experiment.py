@@ -237,6 +237,8 @@ def BuildExperiment(scenario, meshcat=None, emulate=False, run_log=None, operato
         ports.update({name: (stack, name) for name in STACK_LOGS})
         if stack.HasOutputPort("controller_mode"):  # the 6-DOF stack (free variant)
             ports["controller_mode"] = (stack, "controller_mode")
+        if stack.HasOutputPort("wrench_gains"):  # the planar stack's wrench-gain estimate
+            ports["wrench_gains"] = (stack, "wrench_gains")
         if scenario.sensor.kind != "ideal":
             ports["measurement"] = (stack, "measurement")
             ports["estimator_counts"] = (stack, "estimator_counts")

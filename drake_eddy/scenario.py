@@ -155,6 +155,19 @@ class TrajectoryConfig:
 
 
 @dataclass
+class WrenchGainConfig:
+    """Online estimates of the gains between the wrench the coils realise and the one the controller's
+    sphere model predicts, one for the yaw torque and one for the planar force (control.wrench_gain;
+    systems.wrench_controller divides its request by them): a low-pass filter of ``filter_time`` [s] on
+    both sides of the raft's dynamics, least squares forgetting over ``forgetting_time`` [s], a gain
+    accepted when its standard error is at most ``max_std``, and kept within ``bounds`` [lo, hi]."""
+    filter_time: float = 5.0
+    forgetting_time: float = 300.0
+    max_std: float = 0.05
+    bounds: List[float] = field(default_factory=lambda: [0.25, 4.0])
+
+
+@dataclass
 class AdaptiveConfig:
     """Online estimation of the object's radius and conductivity (drake_eddy.systems.adaptive_estimator):
     ``method`` "gauss_newton", "newton", "gradient" (projected gradient with backtracking, the paper's) or
@@ -218,14 +231,18 @@ class ControllerConfig:
     reference velocity; ``drag`` (a DragConfig, default null: the scenario's ``drag``, the one the
     simulator applies): the water drag the control stack believes, for the feed-forward and the
     adaptive estimator's drag model (set it to study a raft whose drag is not known exactly);
-    ``integral_bandwidth`` [rad/s] (default 0.05; 0: none; at most min(position_bandwidth,
+    ``integral_bandwidth`` [rad/s] (default 0.1; 0: none; at most min(position_bandwidth,
     yaw_bandwidth)): integral action, the gains placing the closed loop's poles at the PD pair and at
     -integral_bandwidth (wrench_controller.pid_gains), the integral held while the pose is stale or the
     coils are off (by the allocator or the operator), integrating only while the error is within
     ``integral_band`` ([m, rad], default [2e-3, 0.035]) and the rate error within ``integral_rate_band``
     ([m/s, rad/s], default [1e-4, 0.01]: steady tracking, not a raft catching up), and contributing at most
     ``integral_max_acceleration`` ([m/s^2, rad/s^2], default [1e-4, 5e-3], times the believed mass and
-    inertia). ``switch_margin`` (default 0.05; null: none): hysteresis in the coil choice of the
+    inertia). ``wrench_gain`` (a WrenchGainConfig, on by default; null: off): online estimates of the gains
+    between the wrench the coils realise and the one the belief predicts, for the yaw torque and the planar
+    force (a nonspherical object realises about 0.58 of the sphere model's torque and 1.2 of its force),
+    by which the controller divides its request (planar stack only). ``switch_margin`` (default 0.05; null:
+    none): hysteresis in the coil choice of the
     continuous and multi_coil allocators: the last step's coil is kept unless another coil's relative
     residual is lower by more than this. ``choose_frequency`` (default false): the continuous (one-coil)
     allocator chooses the rotation frequency within ``rig.freq_bounds_hz`` (otherwise ``rig.freq_hz``).
@@ -245,7 +262,7 @@ class ControllerConfig:
     max_staleness: float = 0.5
     feed_forward_drag: bool = True
     drag: Optional[DragConfig] = None
-    integral_bandwidth: float = 0.05
+    integral_bandwidth: float = 0.1
     integral_max_acceleration: List[float] = field(default_factory=lambda: [1.0e-4, 5.0e-3])
     integral_band: List[float] = field(default_factory=lambda: [2.0e-3, 0.035])
     integral_rate_band: List[float] = field(default_factory=lambda: [1.0e-4, 0.01])
@@ -257,6 +274,7 @@ class ControllerConfig:
     density: Optional[float] = None
     canonical_model: Optional[str] = None
     adaptive: Optional[AdaptiveConfig] = None
+    wrench_gain: Optional[WrenchGainConfig] = field(default_factory=WrenchGainConfig)
     spatial: Optional[SpatialControlConfig] = None
 
 
@@ -319,6 +337,29 @@ def _numbers(name, value, count, problems, positive=False):
         problems.append(f"{name}: needs {count} finite numbers, got {value!r}")
     elif positive and not all(v > 0 for v in value):
         problems.append(f"{name}: needs {count} numbers > 0, got {value!r}")
+
+
+def wrench_gain_settings(config):
+    """The control.wrench_gain.GainSettings of a WrenchGainConfig (ValueError naming the bad value)."""
+    from drake_eddy.control.wrench_gain import GainSettings
+    bounds = list(config.bounds)
+    if len(bounds) != 2:
+        raise ValueError(f"bounds must be [lo, hi], got {config.bounds!r}")
+    return GainSettings(float(config.filter_time), float(config.forgetting_time), float(config.max_std),
+                        tuple(float(b) for b in bounds))
+
+
+def _wrench_gain_problems(scenario):
+    """The checks of ``controller.wrench_gain``: valid settings, and other than the defaults only on the
+    planar stack (the 6-DOF stack has no wrench-gain estimate and ignores the default)."""
+    try:
+        wrench_gain_settings(scenario.controller.wrench_gain)
+    except (TypeError, ValueError) as error:
+        return [f"controller.wrench_gain: {error}"]
+    if scenario.raft.variant == "free" and scenario.controller.wrench_gain != WrenchGainConfig():
+        return ["controller.wrench_gain: only the planar controller estimates wrench gains (the free "
+                "variant's 6-DOF stack has none: leave the default or set null)"]
+    return []
 
 
 def _free_variant_problems(scenario):
@@ -458,6 +499,8 @@ def _validate(scenario, where):
             value = getattr(scenario.controller, key)
             if value is not None and not (math.isfinite(value) and value > 0):
                 problems.append(f"controller.{key}: must be finite and > 0, got {value!r}")
+    if scenario.controller is not None and scenario.controller.wrench_gain is not None:
+        problems.extend(_wrench_gain_problems(scenario))
     if scenario.controller is not None and scenario.controller.adaptive is not None:
         a = scenario.controller.adaptive
         if a.method not in ("gauss_newton", "newton", "gradient", "momentum"):

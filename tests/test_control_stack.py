@@ -94,9 +94,10 @@ def square_runs(tmp_path_factory):
 
 def test_square_copper_tracks_with_bounded_error(square_runs):
     """The first edge and corner with the default controller (drag feed-forward, integral action, coil
-    hysteresis; issue 15's target for the whole square: 0.25 mm and 0.1 deg mean). Measured here: 0.090 mm
-    and 0.038 deg mean, 0.19 coil switches a minute; the paper's PD controller (SquareCopperPaperController)
-    measured 0.935 mm and 0.625 deg mean over these 320 s with the foam raft, and 130 switches a minute."""
+    hysteresis, wrench-gain estimate; issue 15's target for the whole square: 0.25 mm and 0.1 deg mean).
+    Measured here: 0.087 mm and 0.037 deg mean, 0.19 coil switches a minute; the paper's PD controller
+    (SquareCopperPaperController) measured 0.935 mm and 0.625 deg mean over these 320 s with the foam raft,
+    and 130 switches a minute."""
     tracking = square_runs["continuous"]["tracking"]
     print(f"\nSquareCopper (320 s), continuous model: {tracking}")
     assert tracking["position_error_max_m"] < 1.5e-3
@@ -106,12 +107,13 @@ def test_square_copper_tracks_with_bounded_error(square_runs):
     assert tracking["coil_switches_per_minute"] < 3  # 130 per minute without hysteresis
 
 
-# SquareCopper's first 320 s on seed 0 before the performance work of issue 17 (main at 51595bc, with issue
-# 15's final controller: run_experiment of 320 s, the summary's tracking section); and how far seeds 1, 2 and
-# 3 (other draws of the same sensor noise, 0.2 mm and 2 mrad per frame) moved these errors from seed 0's
-# there: the largest change the noise alone makes.
-REFERENCE_TRACKING = {"position_error_mean_m": 9.014775268933373e-05, "position_error_max_m": 6.583709020423161e-04,
-                      "heading_error_mean_rad": 6.697206633481618e-04}
+# SquareCopper's first 320 s on seed 0 with issue 15's controller (re-measured when the wrench-gain estimate
+# and integral_bandwidth 0.1 became the defaults: 0.0870 mm, from 0.0901 mm on main at 51595bc before the
+# performance work of issue 17, a change within the noise spread; run_experiment of 320 s, the summary's
+# tracking section); and how far seeds 1, 2 and 3 (other draws of the same sensor noise, 0.2 mm and 2 mrad
+# per frame) moved these errors from seed 0's there: the largest change the noise alone makes.
+REFERENCE_TRACKING = {"position_error_mean_m": 8.702354320809551e-05, "position_error_max_m": 6.723114702233795e-04,
+                      "heading_error_mean_rad": 6.46105804320057e-04}
 NOISE_SPREAD = {"position_error_mean_m": 5.54e-06, "position_error_max_m": 5.07e-05,
                 "heading_error_mean_rad": 4.77e-05}
 
@@ -119,7 +121,7 @@ NOISE_SPREAD = {"position_error_mean_m": 5.54e-06, "position_error_max_m": 5.07e
 def test_tracking_errors_on_a_fixed_seed_unchanged_beyond_the_sensor_noise(square_runs):
     """Issue 17: making the loop faster must not change what it computes. On seed 0 the tracking errors
     must stay within the spread that a different draw of the sensor noise causes (NOISE_SPREAD) of the
-    errors measured before the work (REFERENCE_TRACKING); the faster loop in fact reproduces them to about
+    reference errors (REFERENCE_TRACKING, see above); the faster loop in fact reproduces them to about
     1e-12 relative (its poses to 1e-15 m), so a larger change means a model changed."""
     tracking = square_runs["continuous"]["tracking"]
     for key, reference in REFERENCE_TRACKING.items():

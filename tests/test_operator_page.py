@@ -136,8 +136,8 @@ def test_stop_holds_the_coils_off_and_resume_continues_from_the_object(page):
     error = np.hypot(*(estimate[:, :2] - reference[:, :2]).T)
     assert estimate[t == 100.0][0, 0] - x_object == pytest.approx(speed * 50.0, rel=0.15)  # on along the edge
     # An uninterrupted run over the same trajectory times (tau from 100 s on, at t = 110-170 s here): from
-    # 60 s after the Resume, three time constants of the controller's slowest pole (its integral's, at
-    # -controller.integral_bandwidth = -0.05 rad/s), which the raft's velocity jump at the Resume excites
+    # 60 s after the Resume, six time constants of the controller's slowest pole (its integral's, at
+    # -controller.integral_bandwidth = -0.1 rad/s), which the raft's velocity jump at the Resume excites
     # (its integral_rate_band keeps the catching-up out of the integral, but the PD transient is in it).
     baseline = BuildExperiment(scenario)
     base_simulator = Simulator(baseline.diagram)

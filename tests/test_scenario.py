@@ -133,13 +133,16 @@ def test_controller_keys_defaults_and_checks():
     square = DIAGRAMS[0].parent / "square.yaml"
     c = load_scenario(square, "SquareCopper").controller
     assert (c.feed_forward_drag, c.integral_bandwidth, c.switch_margin, c.scale_infeasible, c.choose_frequency) == (
-        True, 0.05, 0.05, True, False)
+        True, 0.1, 0.05, True, False)
+    assert (c.wrench_gain.filter_time, c.wrench_gain.forgetting_time, c.wrench_gain.max_std) == (5.0, 300.0, 0.05)
+    assert c.wrench_gain.bounds == [0.25, 4.0]
     assert (c.position_bandwidth, c.yaw_bandwidth, c.drag) == (0.15, 0.3, None)
     assert c.integral_max_acceleration == [1e-4, 5e-3] and c.integral_band == [2e-3, 0.035]
     assert c.integral_rate_band == [1e-4, 0.01]
     paper = load_scenario(square, "SquareCopperPaperController").controller
     assert (paper.feed_forward_drag, paper.integral_bandwidth, paper.switch_margin, paper.scale_infeasible) == (
         False, 0.0, None, False)
+    assert paper.wrench_gain is None
     assert (paper.position_bandwidth, paper.yaw_bandwidth) == (0.15, 0.3)
     assert load_scenario(square, "SquareCopperMultiCoil").controller.allocator == "multi_coil"
     assert load_scenario(square, "SquareCopperBand").controller.choose_frequency
@@ -150,6 +153,21 @@ def test_controller_keys_defaults_and_checks():
                       ("controller: {integral_band: [1.0e-3]}", "controller.integral_band"),
                       ("controller: {integral_max_acceleration: [-1.0, 0.0]}", "controller.integral_max_acceleration"),
                       ("controller: {switch_margin: -0.5}", "controller.switch_margin"),
-                      ("controller: {drag: {quadratic: -0.5}}", "controller.drag.quadratic")]:
+                      ("controller: {drag: {quadratic: -0.5}}", "controller.drag.quadratic"),
+                      ("controller: {wrench_gain: {filter_time: 0.0}}", "controller.wrench_gain"),
+                      ("controller: {wrench_gain: {bounds: [1.5, 4.0]}}", "controller.wrench_gain"),
+                      ("controller: {wrench_gain: {bounds: [0.5]}}", "controller.wrench_gain"),
+                      ("controller: {wrench_gain: {max_std: .nan}}", "controller.wrench_gain")]:
         with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
             load_scenario(square, "SquareCopper", text)
+
+
+def test_the_wrench_gain_estimate_is_the_planar_stacks():
+    """The free variant's 6-DOF stack has no wrench-gain estimate: its default is accepted (and unused),
+    other settings are refused; null turns it off on the planar stack."""
+    microgravity = DIAGRAMS[0].parent / "microgravity.yaml"
+    assert load_scenario(microgravity, "MicrogravityHold").raft.variant == "free"
+    with pytest.raises(ScenarioError, match=r"controller\.wrench_gain: only the planar controller"):
+        load_scenario(microgravity, "MicrogravityHold", "controller: {wrench_gain: {filter_time: 3.0}}")
+    square = DIAGRAMS[0].parent / "square.yaml"
+    assert load_scenario(square, "SquareCopper", "controller: {wrench_gain: null}").controller.wrench_gain is None

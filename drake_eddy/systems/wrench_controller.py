@@ -5,6 +5,8 @@ from dataclasses import replace
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from drake_eddy.control.allocation import MET_TOLERANCE
+from drake_eddy.control.wrench_gain import GAIN_SIZE, gains_of, initial_gain_state, update_gains
 from drake_eddy.physics.checks import check_positive, check_positives
 from drake_eddy.physics.drag import drag_wrench
 from drake_eddy.physics.geometry import wrap_angle
@@ -157,11 +159,22 @@ class WrenchController(LeafSystem):
     is bounded by ``integral_max_acceleration`` ([m/s^2], [rad/s^2]): |ki z| never exceeds them.
     ``drag`` (the four coefficients of scenario.DragConfig, or None): the believed water drag, fed
     forward at the reference velocity (``drag_feed_forward``).
+
+    ``wrench_gain`` (control.wrench_gain.GainSettings, or None: off): the realised-to-model gains
+    [g_tau, g_f] of the yaw torque and the planar force are estimated online (control.wrench_gain:
+    from the estimated velocity, the believed mass matrix and drag, and the model wrench asked over each
+    period, the mean of the last two: the allocator acts half a period after the controller; their
+    feed-forward parts are the instrument that keeps the closed loop's noise out of the fit), and the
+    controller asks the allocator's model for the tracking wrench divided by them, so that the coils
+    realise the tracking wrench itself. A step feeds the estimate only while the pose is fresh, the coils
+    on and, with ``allocation_weights`` (6, the allocator's), the last request met within
+    allocation.MET_TOLERANCE. Output port ``wrench_gains`` (2) [g_tau, g_f] (1, 1 when off).
     """
 
     def __init__(self, trajectory, period, density, position_bandwidth=0.15, yaw_bandwidth=0.3,
                  damping_ratio=1.0, *, drag=None, integral_bandwidth=0.0, integral_max_acceleration=(1e-4, 5e-3),
-                 integral_band=(2e-3, 0.035), max_staleness=0.5, integral_rate_band=(np.inf, np.inf)):
+                 integral_band=(2e-3, 0.035), max_staleness=0.5, integral_rate_band=(np.inf, np.inf),
+                 wrench_gain=None, allocation_weights=None):
         super().__init__()
         check_positives(period=period, density=density, position_bandwidth=position_bandwidth,
                         yaw_bandwidth=yaw_bandwidth, damping_ratio=damping_ratio, max_staleness=max_staleness)
@@ -194,6 +207,8 @@ class WrenchController(LeafSystem):
             raise ValueError(f"integral_rate_band must be 2 numbers >= 0 (inf: no band) (velocity, yaw rate), "
                              f"got {rate_bands!r}")
         self._bands, self._rate_bands = bands, rate_bands
+        self._gain_settings = wrench_gain
+        self._allocation_weights = None if allocation_weights is None else np.asarray(allocation_weights, float)
         self._state = self.DeclareVectorInputPort("estimated_state", STATE_SIZE)
         self._parameters = self.DeclareVectorInputPort("object_parameters", PARAMETERS_SIZE)
         self._staleness = self.DeclareVectorInputPort("staleness", 1)
@@ -207,6 +222,12 @@ class WrenchController(LeafSystem):
         self.DeclareStateOutputPort("reference", reference)
         self.DeclareStateOutputPort("integral", integral)
         self._wrench_index, self._reference_index, self._integral_index = wrench, reference, integral
+        self._previous_index = self.DeclareDiscreteState(WRENCH_SIZE)  # the wrench asked before the last
+        self._gain_index = self.DeclareDiscreteState(initial_gain_state())
+        # The feed-forward parts of the last two requests (the gain estimate's instrument)
+        self._feed_forward_index = self.DeclareDiscreteState(2 * WRENCH_SIZE)
+        self.DeclareVectorOutputPort("wrench_gains", GAIN_SIZE, self._calc_gains,
+                                     {self.discrete_state_ticket(self._gain_index)})
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     @property
@@ -235,6 +256,32 @@ class WrenchController(LeafSystem):
                 return False
         return True
 
+    def _calc_gains(self, context, output):
+        output.SetFromVector(gains_of(context.get_discrete_state(self._gain_index).value()))
+
+    def _met(self, context, asked):
+        """The allocator met the last request ``asked`` (6) within MET_TOLERANCE (no weights or no
+        info: yes)."""
+        if self._allocation_weights is None or not self._info.HasValue(context):
+            return True
+        size = float(np.sum(self._allocation_weights * asked**2))
+        return size > 0 and AllocationInfo(self._info.Eval(context)).residual <= MET_TOLERANCE * size
+
+    def _estimate_gains(self, context, state, mass, yaw_inertia, fresh_and_on):
+        """The wrench-gain estimator's new state after this update's measurement."""
+        gain_state = context.get_discrete_state(self._gain_index).value()
+        last = context.get_discrete_state(self._wrench_index).value()
+        previous = context.get_discrete_state(self._previous_index).value()
+        feed_forward = context.get_discrete_state(self._feed_forward_index).value().reshape(2, WRENCH_SIZE)
+        V = np.zeros(WRENCH_SIZE)
+        V[2], V[3:5] = state[YAW_RATE], state[PLANAR_LINEAR_VELOCITY]
+        drag = np.zeros(WRENCH_SIZE) if self._drag is None else drag_wrench(V, *self._drag)
+        planar = [2, 3, 4]  # tau_z, f_x, f_y
+        return update_gains(gain_state, V[planar], 0.5 * (last + previous)[planar], drag[planar],
+                            [yaw_inertia, mass, mass], self._period, self._gain_settings,
+                            valid=fresh_and_on and self._met(context, last),
+                            instrument=feed_forward.mean(axis=0)[planar])
+
     def _update(self, context, discrete_state):
         if self._clock.HasValue(context):
             clock = ReferenceClock(self._clock.Eval(context))
@@ -245,17 +292,31 @@ class WrenchController(LeafSystem):
         radius, _ = self._parameters.Eval(context)
         reference = np.array([*sample.position, sample.yaw, *sample.velocity, sample.yaw_rate])
         integral = context.get_discrete_state(self._integral_index).value()
-        wrench = np.zeros(WRENCH_SIZE)
+        gain_state = context.get_discrete_state(self._gain_index).value()
+        wrench, feed_forward = np.zeros(WRENCH_SIZE), np.zeros(WRENCH_SIZE)
         if np.all(np.isfinite(state)) and np.isfinite(radius) and radius > 0:
             error = np.array([*(sample.position - state[PLANAR_POSITION]), wrap_angle(sample.yaw - state[YAW])])
             rate_error = np.array([*(sample.velocity - state[PLANAR_LINEAR_VELOCITY]),
                                    sample.yaw_rate - state[YAW_RATE]])
+            fresh_and_on = self._fresh_and_on(context)
             integral = integrate_error(integral, error, self._period, self._integral_limits, self._bands,
-                                       enabled=self._gains["ki"] > 0 and self._fresh_and_on(context),
+                                       enabled=self._gains["ki"] > 0 and fresh_and_on,
                                        rate_error=rate_error, rate_bands=self._rate_bands)
             (yaw_inertia, mass, _), _ = self._mass_model.diagonal(radius)
             wrench = tracking_wrench(sample, state, mass, yaw_inertia, **self._gains, integral=integral,
                                      drag=self._drag)
+            if self._gain_settings is not None:
+                gain_state = self._estimate_gains(context, state, mass, yaw_inertia, fresh_and_on)
+                feed_forward = tracking_wrench(sample, state, mass, yaw_inertia, 0.0, 0.0, 0.0, 0.0, drag=self._drag)
+                scale = np.repeat(1.0 / gains_of(gain_state), 3)  # [g_tau] * 3 + [g_f] * 3
+                wrench *= scale  # ask the model for what makes the coils realise the tracking wrench
+                feed_forward *= scale
+        discrete_state.get_mutable_vector(self._previous_index).set_value(
+            context.get_discrete_state(self._wrench_index).value())
+        last_feed_forward = context.get_discrete_state(self._feed_forward_index).value()[:WRENCH_SIZE]
+        discrete_state.get_mutable_vector(self._feed_forward_index).set_value(
+            np.concatenate([feed_forward, last_feed_forward]))
+        discrete_state.get_mutable_vector(self._gain_index).set_value(gain_state)
         discrete_state.get_mutable_vector(self._wrench_index).set_value(wrench)
         discrete_state.get_mutable_vector(self._reference_index).set_value(reference)
         discrete_state.get_mutable_vector(self._integral_index).set_value(integral)

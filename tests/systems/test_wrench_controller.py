@@ -291,3 +291,55 @@ def test_reference_spatial_velocity_layout():
     V = reference_spatial_velocity(sample)
     np.testing.assert_array_equal(V, [0, 0, sample.yaw_rate, *sample.velocity, 0])
     assert sample.yaw_rate != 0
+
+
+def gain_context(controller, state, gain_state=None, residual=None):
+    """A context of ``controller`` with fixed inputs, its wrench-gain state set to ``gain_state``, and
+    with ``residual`` an allocation info whose coil 0 was on with that residual."""
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("estimated_state").FixValue(context, state)
+    controller.GetInputPort("object_parameters").FixValue(context, [0.02, 5.8e7])
+    if residual is not None:
+        info = allocation_off_info()
+        info[0], info[1] = 0, residual
+        controller.GetInputPort("allocation_info").FixValue(context, info)
+    if gain_state is not None:
+        context.SetDiscreteState(4, gain_state)  # the gain estimator's state (after wrench, reference,
+        # integral and the previous wrench)
+    return context
+
+
+def test_the_controller_asks_the_model_for_the_tracking_wrench_divided_by_the_gains():
+    from drake_eddy.control.wrench_gain import GainSettings, initial_gain_state
+    trajectory = hold([0.01, -0.02], 0.5, 100.0)
+    state = np.array([0.0, 0.0, 0.3, 1e-4, -2e-4, 0.01])
+    plain = WrenchController(trajectory, 0.2, DENSITY)
+    with_gains = WrenchController(trajectory, 0.2, DENSITY, wrench_gain=GainSettings())
+    gains = initial_gain_state()
+    gains[-2:] = [0.5, 2.0]  # g_tau, g_f
+    context = gain_context(with_gains, state, gains)
+    np.testing.assert_array_equal(with_gains.GetOutputPort("wrench_gains").Eval(context), [0.5, 2.0])
+    asked = with_gains.EvalUniquePeriodicDiscreteUpdate(context).get_vector(0).value()
+    expected, _ = evaluate(plain, state)
+    np.testing.assert_allclose(asked[:3], expected[:3] / 0.5)
+    np.testing.assert_allclose(asked[3:], expected[3:] / 2.0)
+    assert abs(expected[2]) > 0 and np.linalg.norm(expected[3:5]) > 0
+    off = plain.GetOutputPort("wrench_gains").Eval(plain.CreateDefaultContext())
+    np.testing.assert_array_equal(off, [1.0, 1.0])  # without an estimate, the model as it is
+
+
+def test_a_request_the_allocator_did_not_meet_does_not_feed_the_gain_estimate():
+    from drake_eddy.control.wrench_gain import GainSettings, initial_gain_state
+    weights = np.array([0, 0, 100.0, 1, 1, 0])
+    controller = WrenchController(hold([0.01, -0.02], 0.5, 100.0), 0.2, DENSITY, wrench_gain=GainSettings(),
+                                  allocation_weights=weights)
+    state = np.array([0.0, 0.0, 0.3, 1e-4, -2e-4, 0.01])
+    started = initial_gain_state()
+    started[0] = 1.0  # one velocity seen since the last restart
+    last = np.array([0, 0, 1e-7, 1e-5, -1e-5, 0])
+    size = np.sum(weights * last**2)
+    for residual, steps in ((1e-4 * size, 2.0), (0.5 * size, 0.0)):  # met: it counts; far off: a restart
+        context = gain_context(controller, state, started, residual)
+        context.SetDiscreteState(0, last)
+        new = controller.EvalUniquePeriodicDiscreteUpdate(context).get_vector(4).value()
+        assert new[0] == steps
