@@ -48,7 +48,7 @@ from drake_eddy.rig import (
     object_height,
     object_offset_in_marker,
 )
-from drake_eddy.scenario import wrench_gain_settings
+from drake_eddy.scenario import integral_bandwidth, wrench_gain_settings
 from drake_eddy.stations import contract
 from drake_eddy.systems.adaptive_estimator import AdaptiveEstimator
 from drake_eddy.systems.allocator import Allocator
@@ -168,7 +168,7 @@ def MakeControlStack(scenario):
     controller = builder.AddNamedSystem("wrench_controller", WrenchController(
         trajectory, config.period, density, config.position_bandwidth, config.yaw_bandwidth, config.damping_ratio,
         drag=drag_coefficients(believed_drag) if config.feed_forward_drag else None,
-        integral_bandwidth=config.integral_bandwidth, integral_max_acceleration=config.integral_max_acceleration,
+        integral_bandwidth=integral_bandwidth(scenario), integral_max_acceleration=config.integral_max_acceleration,
         integral_band=config.integral_band, max_staleness=config.max_staleness,
         integral_rate_band=config.integral_rate_band,
         wrench_gain=wrench_gain_settings(config.wrench_gain) if config.wrench_gain is not None else None,

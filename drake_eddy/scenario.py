@@ -164,7 +164,7 @@ class WrenchGainConfig:
     filter_time: float = 5.0
     forgetting_time: float = 300.0
     max_std: float = 0.05
-    bounds: List[float] = field(default_factory=lambda: [0.25, 4.0])
+    bounds: List[float] = field(default_factory=lambda: [1.0 / 3.0, 3.0])
 
 
 @dataclass
@@ -231,7 +231,8 @@ class ControllerConfig:
     reference velocity; ``drag`` (a DragConfig, default null: the scenario's ``drag``, the one the
     simulator applies): the water drag the control stack believes, for the feed-forward and the
     adaptive estimator's drag model (set it to study a raft whose drag is not known exactly);
-    ``integral_bandwidth`` [rad/s] (default 0.1; 0: none; at most min(position_bandwidth,
+    ``integral_bandwidth`` [rad/s] (default null: ``integral_bandwidth(scenario)``, 0.1 with pose noise up
+    to 0.3 mm and 0.05 above; 0: none; at most min(position_bandwidth,
     yaw_bandwidth)): integral action, the gains placing the closed loop's poles at the PD pair and at
     -integral_bandwidth (wrench_controller.pid_gains), the integral held while the pose is stale or the
     coils are off (by the allocator or the operator), integrating only while the error is within
@@ -262,7 +263,7 @@ class ControllerConfig:
     max_staleness: float = 0.5
     feed_forward_drag: bool = True
     drag: Optional[DragConfig] = None
-    integral_bandwidth: float = 0.1
+    integral_bandwidth: Optional[float] = None
     integral_max_acceleration: List[float] = field(default_factory=lambda: [1.0e-4, 5.0e-3])
     integral_band: List[float] = field(default_factory=lambda: [2.0e-3, 0.035])
     integral_rate_band: List[float] = field(default_factory=lambda: [1.0e-4, 0.01])
@@ -337,6 +338,24 @@ def _numbers(name, value, count, problems, positive=False):
         problems.append(f"{name}: needs {count} finite numbers, got {value!r}")
     elif positive and not all(v > 0 for v in value):
         problems.append(f"{name}: needs {count} numbers > 0, got {value!r}")
+
+
+QUIET_POSE_NOISE_M = 3e-4
+"""The declared pose noise [m] (``sensor.position_noise_m``) up to which the integral action's default
+bandwidth is the faster one (``integral_bandwidth``)."""
+
+
+def integral_bandwidth(scenario):
+    """The controller's integral bandwidth [rad/s]: ``controller.integral_bandwidth``, or by default 0.1 rad/s
+    when the pose noise the scenario declares (``sensor.position_noise_m``) is at most QUIET_POSE_NOISE_M
+    (the ideal sensor's 0.2 mm) and 0.05 rad/s above it (the camera's 0.5 mm: with its noise and frame
+    delay the faster integral's stiffer PD gains rang at 0.5 rad/s, 0.35 mm mean error over
+    SquareCopperCamera's square against 0.21 mm), at most min(position_bandwidth, yaw_bandwidth)."""
+    c = scenario.controller
+    if c.integral_bandwidth is not None:
+        return float(c.integral_bandwidth)
+    default = 0.1 if scenario.sensor.position_noise_m <= QUIET_POSE_NOISE_M else 0.05
+    return min(default, c.position_bandwidth, c.yaw_bandwidth)
 
 
 def wrench_gain_settings(config):
@@ -480,7 +499,8 @@ def _validate(scenario, where):
             if not (math.isfinite(value) and value > 0):
                 problems.append(f"controller.{key}: must be finite and > 0, got {value!r}")
         limit = min(c.position_bandwidth, c.yaw_bandwidth)
-        if not (math.isfinite(c.integral_bandwidth) and 0 <= c.integral_bandwidth <= limit):
+        if c.integral_bandwidth is not None and not (math.isfinite(c.integral_bandwidth)
+                                                     and 0 <= c.integral_bandwidth <= limit):
             problems.append(f"controller.integral_bandwidth: must be >= 0 and at most "
                             f"min(position_bandwidth, yaw_bandwidth) = {limit:g} rad/s, got {c.integral_bandwidth!r}")
         for key in ("integral_max_acceleration", "integral_band", "integral_rate_band"):

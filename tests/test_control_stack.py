@@ -130,8 +130,8 @@ def test_tracking_errors_on_a_fixed_seed_unchanged_beyond_the_sensor_noise(squar
 
 
 def test_baseline_tracks_worse_than_the_continuous_method(square_runs):
-    """The canonical baseline holds the heading worse (0.312 deg against 0.038 deg mean over these 320 s).
-    In position it is not worse with the issue-15 controller (0.076 mm against 0.090 mm here): its three
+    """The canonical baseline holds the heading worse (0.289 deg against 0.037 deg mean over these 320 s).
+    In position it is not worse with the issue-15 controller (0.071 mm against 0.087 mm here): its three
     poses (theta = 0, 90, 180 deg) are where the published model is exact (f_theta = 0), while the
     continuous allocator's arbitrary axes meet the model's f_theta gap; the integral action covers part of
     that gap. So only the heading is asserted, and the position within 2x."""

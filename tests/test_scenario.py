@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from drake_eddy.experiment import build_experiment, run_experiment
-from drake_eddy.scenario import Scenario, ScenarioError, dump_scenario, load_scenario, scenario_names
+from drake_eddy.scenario import (
+    Scenario,
+    ScenarioError,
+    dump_scenario,
+    integral_bandwidth,
+    load_scenario,
+    scenario_names,
+)
 from drake_eddy.stations.contract import check_station
 from drake_eddy.stations.sim_station import MakeSimStation
 
@@ -133,9 +140,15 @@ def test_controller_keys_defaults_and_checks():
     square = DIAGRAMS[0].parent / "square.yaml"
     c = load_scenario(square, "SquareCopper").controller
     assert (c.feed_forward_drag, c.integral_bandwidth, c.switch_margin, c.scale_infeasible, c.choose_frequency) == (
-        True, 0.1, 0.05, True, False)
+        True, None, 0.05, True, False)
+    assert integral_bandwidth(load_scenario(square, "SquareCopper")) == 0.1  # the ideal sensor's 0.2 mm
+    assert integral_bandwidth(load_scenario(square, "SquareCopperCamera")) == 0.05  # the camera's 0.5 mm
+    assert integral_bandwidth(load_scenario(square, "SquareCopperCamera", "controller: {integral_bandwidth: 0.08}")) \
+        == 0.08
+    assert integral_bandwidth(load_scenario(square, "SquareCopper", "controller: {position_bandwidth: 0.07}")) == 0.07
+    assert integral_bandwidth(load_scenario(square, "SquareCopperPaperController")) == 0.0
     assert (c.wrench_gain.filter_time, c.wrench_gain.forgetting_time, c.wrench_gain.max_std) == (5.0, 300.0, 0.05)
-    assert c.wrench_gain.bounds == [0.25, 4.0]
+    assert c.wrench_gain.bounds == [1.0 / 3.0, 3.0]
     assert (c.position_bandwidth, c.yaw_bandwidth, c.drag) == (0.15, 0.3, None)
     assert c.integral_max_acceleration == [1e-4, 5e-3] and c.integral_band == [2e-3, 0.035]
     assert c.integral_rate_band == [1e-4, 0.01]

@@ -63,7 +63,7 @@ class GainSettings:
     filter_time: float = 5.0
     forgetting_time: float = 300.0
     max_std: float = 0.05
-    bounds: tuple = (0.25, 4.0)
+    bounds: tuple = (1.0 / 3.0, 3.0)
 
     def __post_init__(self):
         for name in ("filter_time", "forgetting_time", "max_std"):

@@ -25,6 +25,10 @@ from drake_eddy.signals import (
     ReferenceClock,
 )
 
+BELIEF_CHANGE = 0.02
+"""The relative change of the believed radius or conductivity that restarts the wrench-gain estimate (its
+samples measured the coils against another model)."""
+
 INTEGRAL_SIZE = 3
 """The integral state: [x, y, yaw] of the integrated pose error [m s, m s, rad s]."""
 INTEGRAL_POSITION, INTEGRAL_YAW = slice(0, 2), 2
@@ -168,7 +172,10 @@ class WrenchController(LeafSystem):
     controller asks the allocator's model for the tracking wrench divided by them, so that the coils
     realise the tracking wrench itself. A step feeds the estimate only while the pose is fresh, the coils
     on and, with ``allocation_weights`` (6, the allocator's), the last request met within
-    allocation.MET_TOLERANCE. Output port ``wrench_gains`` (2) [g_tau, g_f] (1, 1 when off).
+    allocation.MET_TOLERANCE. The gains measure the realised wrench against the model of the current
+    belief: when the belief (``object_parameters``, e.g. the adaptive estimator's) moves by more than
+    BELIEF_CHANGE (relative) from the one the estimate began with, the estimate starts over at 1, 1.
+    Output port ``wrench_gains`` (2) [g_tau, g_f] (1, 1 when off).
     """
 
     def __init__(self, trajectory, period, density, position_bandwidth=0.15, yaw_bandwidth=0.3,
@@ -226,6 +233,7 @@ class WrenchController(LeafSystem):
         self._gain_index = self.DeclareDiscreteState(initial_gain_state())
         # The feed-forward parts of the last two requests (the gain estimate's instrument)
         self._feed_forward_index = self.DeclareDiscreteState(2 * WRENCH_SIZE)
+        self._belief_index = self.DeclareDiscreteState(np.full(PARAMETERS_SIZE, np.nan))  # the estimate's
         self.DeclareVectorOutputPort("wrench_gains", GAIN_SIZE, self._calc_gains,
                                      {self.discrete_state_ticket(self._gain_index)})
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
@@ -267,9 +275,8 @@ class WrenchController(LeafSystem):
         size = float(np.sum(self._allocation_weights * asked**2))
         return size > 0 and AllocationInfo(self._info.Eval(context)).residual <= MET_TOLERANCE * size
 
-    def _estimate_gains(self, context, state, mass, yaw_inertia, fresh_and_on):
+    def _estimate_gains(self, context, state, mass, yaw_inertia, fresh_and_on, gain_state):
         """The wrench-gain estimator's new state after this update's measurement."""
-        gain_state = context.get_discrete_state(self._gain_index).value()
         last = context.get_discrete_state(self._wrench_index).value()
         previous = context.get_discrete_state(self._previous_index).value()
         feed_forward = context.get_discrete_state(self._feed_forward_index).value().reshape(2, WRENCH_SIZE)
@@ -289,7 +296,8 @@ class WrenchController(LeafSystem):
         else:
             sample = self._trajectory.sample(context.get_time())
         state = self._state.Eval(context)
-        radius, _ = self._parameters.Eval(context)
+        parameters = self._parameters.Eval(context)
+        radius = parameters[0]
         reference = np.array([*sample.position, sample.yaw, *sample.velocity, sample.yaw_rate])
         integral = context.get_discrete_state(self._integral_index).value()
         gain_state = context.get_discrete_state(self._gain_index).value()
@@ -306,7 +314,11 @@ class WrenchController(LeafSystem):
             wrench = tracking_wrench(sample, state, mass, yaw_inertia, **self._gains, integral=integral,
                                      drag=self._drag)
             if self._gain_settings is not None:
-                gain_state = self._estimate_gains(context, state, mass, yaw_inertia, fresh_and_on)
+                belief = context.get_discrete_state(self._belief_index).value()
+                if not np.all(np.abs(parameters - belief) <= BELIEF_CHANGE * np.abs(belief)):  # NaN: the first
+                    gain_state, belief = initial_gain_state(), parameters.copy()
+                discrete_state.get_mutable_vector(self._belief_index).set_value(belief)
+                gain_state = self._estimate_gains(context, state, mass, yaw_inertia, fresh_and_on, gain_state)
                 feed_forward = tracking_wrench(sample, state, mass, yaw_inertia, 0.0, 0.0, 0.0, 0.0, drag=self._drag)
                 scale = np.repeat(1.0 / gains_of(gain_state), 3)  # [g_tau] * 3 + [g_f] * 3
                 wrench *= scale  # ask the model for what makes the coils realise the tracking wrench

@@ -53,7 +53,7 @@ CASES = {
                                        extra="controller: {allocator: multi_coil}"),
     # Beyond the set (no target, reported): the raft's drag twice (and half) what the controller
     # believes. The feed-forward is off by the difference, which the integral action takes up on the
-    # edges; in the 78 s turns at the corners its slow pole (20 s) leaves a heading lag. Without it the
+    # edges; in the 78 s turns at the corners its slow pole (10 s) leaves a heading lag. Without it the
     # position lag comes back too.
     "square_cu_drag_2x_unbelieved": dict(extra=f"drag: {{linear: 0.04, quadratic: 1.0, angular_linear: 4.0e-5}}\n"
                                                f"controller: {{drag: {BELIEVED_DRAG}}}", target=False),

@@ -88,9 +88,13 @@ def test_noise_is_gated_by_the_standard_error():
 
 
 def test_the_gains_stay_within_the_bounds():
+    lo, hi = GainSettings().bounds
+    assert (lo, hi) == (1.0 / 3.0, 3.0)
     _, history = run((10.0, 0.05))
-    np.testing.assert_allclose(history[-1], [4.0, 0.25])
-    assert np.all(history >= 0.25) and np.all(history <= 4.0)
+    np.testing.assert_allclose(history[-1], [hi, lo])
+    assert np.all(history >= lo) and np.all(history <= hi)
+    _, history = run((10.0, 0.05), settings=GainSettings(bounds=(0.01, 20.0)))
+    np.testing.assert_allclose(history[-1], [10.0, 0.05], rtol=0.05)
 
 
 def test_an_invalid_step_restarts_the_filters_and_keeps_the_gains():

@@ -306,6 +306,8 @@ def gain_context(controller, state, gain_state=None, residual=None):
     if gain_state is not None:
         context.SetDiscreteState(4, gain_state)  # the gain estimator's state (after wrench, reference,
         # integral and the previous wrench)
+        context.SetDiscreteState(6, [0.02, 5.8e7])  # the belief it was estimated with (after the
+        # feed-forward parts)
     return context
 
 
@@ -343,3 +345,22 @@ def test_a_request_the_allocator_did_not_meet_does_not_feed_the_gain_estimate():
         context.SetDiscreteState(0, last)
         new = controller.EvalUniquePeriodicDiscreteUpdate(context).get_vector(4).value()
         assert new[0] == steps
+
+
+def test_a_change_of_belief_restarts_the_gain_estimate():
+    """The gains compare the coils with the model of the belief they were estimated with: a radius 1 %
+    off keeps them, 3 % off starts them over at 1 (as the adaptive estimator moves the belief)."""
+    from drake_eddy.control.wrench_gain import GainSettings, initial_gain_state
+    from drake_eddy.systems.wrench_controller import BELIEF_CHANGE
+    controller = WrenchController(hold([0.01, -0.02], 0.5, 100.0), 0.2, DENSITY, wrench_gain=GainSettings())
+    state = np.array([0.0, 0.0, 0.3, 1e-4, -2e-4, 0.01])
+    gains = initial_gain_state()
+    gains[-2:] = [0.5, 2.0]
+    assert BELIEF_CHANGE == 0.02
+    for radius, expected in ((0.02 * 1.01, [0.5, 2.0]), (0.02 * 1.03, [1.0, 1.0])):
+        context = gain_context(controller, state, gains)
+        controller.GetInputPort("object_parameters").FixValue(context, [radius, 5.8e7])
+        new = controller.EvalUniquePeriodicDiscreteUpdate(context)
+        np.testing.assert_array_equal(new.get_vector(4).value()[-2:], expected)
+        belief = new.get_vector(6).value()
+        np.testing.assert_array_equal(belief, [0.02, 5.8e7] if expected[0] == 0.5 else [radius, 5.8e7])
