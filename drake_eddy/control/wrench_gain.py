@@ -31,6 +31,7 @@ the edges of a square the yaw torque asked is nearly zero and its gain is held f
 gains stay within ``bounds``.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +50,7 @@ with fewer, a fit can look exact by chance."""
 # The estimator's state: [steps since a reset, V_prev (3), a_f (3), u_f (3), D_f (3), z_f (3), sums (3 x 10),
 # gains (2)]
 _STEPS, _V, _A, _U, _D, _Z = 0, slice(1, 4), slice(4, 7), slice(7, 10), slice(10, 13), slice(13, 16)
+_FILTERS = slice(4, 16)  # a_f, u_f, D_f, z_f
 _SUMS_PER_COMPONENT = 10  # [1, z, u, y, z z, z u, z y, u u, u y, y y], weighted
 _SUMS = slice(16, 16 + _SUMS_PER_COMPONENT * COMPONENTS)
 _GAINS = slice(_SUMS.stop, _SUMS.stop + GAIN_SIZE)
@@ -88,33 +90,31 @@ def gains_of(state):
     return np.array(state[_GAINS])
 
 
+_GROUP_MATRIX = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])  # components -> the groups of g_tau and g_f
+_FIRST, _SECOND = [1, 1, 1, 2, 2, 3], [1, 2, 3, 2, 3, 3]  # the sums' (z z, z u, z y, u u, u y, y y) factors
+_LEFT = np.array([0, 1, 2, 3, 1, 1, 1, 2, 2, 3])  # a sample's row: products of [1, z, u, y] ...
+_RIGHT = np.array([0, 0, 0, 0, 1, 2, 3, 2, 3, 3])  # ... [1, z, u, y, z z, z u, z y, u u, u y, y y]
+
+
 def gain_fit(sums, filter_time, period):
     """(gain (2), standard error (2)) of the fit held in ``sums`` (3, 10) (see ``update_gains``): per
     group, the instrumental-variable slope cov(z, y) / cov(z, u) with a constant per component, and its
     standard error sqrt(var(r) var(z) / (n cov(z, u)^2)) (r = y - g u, n the effectively independent
     samples); NaN where the instrument did not move the request, and a NaN error with fewer than
     MIN_INDEPENDENT samples."""
-    n, sz, su, sy, szz, szu, szy, suu, suy, syy = sums.T
-    safe = np.where(n > 0, n, 1.0)
-
-    def covariance(sab, sa, sb):
-        return np.where(n > 0, sab - sa * sb / safe, 0.0)  # n times the weighted covariance
-
-    var_z, cov_zu, cov_zy = covariance(szz, sz, sz), covariance(szu, sz, su), covariance(szy, sz, sy)
-    var_u, cov_uy, var_y = covariance(suu, su, su), covariance(suy, su, sy), covariance(syy, sy, sy)
-    gain, std = np.full(GAIN_SIZE, np.nan), np.full(GAIN_SIZE, np.nan)
-    for i, group in enumerate(_GROUPS):
-        weight, zu = n[group].sum(), cov_zu[group].sum()
-        if not (weight > 0 and var_z[group].sum() > 0 and abs(zu) > 0):
-            continue
-        g = cov_zy[group].sum() / zu
-        gain[i] = g
+    n = sums[:, 0]
+    safe = np.where(n > 0, n, 1.0)[:, None]
+    # n times the weighted (co)variances per component: zz, zu, zy, uu, uy, yy
+    moments = np.where(n[:, None] > 0, sums[:, 4:] - sums[:, _FIRST] * sums[:, _SECOND] / safe, 0.0)
+    var_z, cov_zu, cov_zy, var_u, cov_uy, var_y = (_GROUP_MATRIX @ moments).T
+    weight = _GROUP_MATRIX @ n
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ok = (weight > 0) & (var_z > 0) & (cov_zu != 0)
+        gain = np.where(ok, cov_zy / np.where(ok, cov_zu, 1.0), np.nan)
         independent = weight * period / (2.0 * filter_time)  # filtered samples are correlated
-        if independent < MIN_INDEPENDENT:
-            continue
-        residual = max(var_y[group].sum() - 2 * g * cov_uy[group].sum() + g * g * var_u[group].sum(), 0.0)
-        std[i] = np.sqrt(residual * var_z[group].sum() / zu**2 / (independent - 2.0))
-    return gain, std
+        residual = np.maximum(var_y - 2 * gain * cov_uy + gain * gain * var_u, 0.0)
+        std = np.sqrt(residual * var_z / np.where(ok, cov_zu, 1.0) ** 2 / np.maximum(independent - 2.0, 1.0))
+    return gain, np.where(ok & (independent >= MIN_INDEPENDENT), std, np.nan)
 
 
 def update_gains(state, velocity, model_wrench, drag, inertia, period, settings, valid=True, *, instrument=None):
@@ -127,31 +127,34 @@ def update_gains(state, velocity, model_wrench, drag, inertia, period, settings,
     ``model_wrench`` (None: the request itself, least squares). ``valid`` false (a stale pose, the coils
     off, a request the allocator did not meet): the filters restart, and the sums and gains are kept."""
     s = np.array(state, dtype=float)
-    v, u, D = (np.asarray(x, dtype=float).reshape(COMPONENTS) for x in (velocity, model_wrench, drag))
-    z = u if instrument is None else np.asarray(instrument, dtype=float).reshape(COMPONENTS)
-    if not (valid and all(np.all(np.isfinite(x)) for x in (v, u, D, z))):
+    u = np.asarray(model_wrench, dtype=float).reshape(COMPONENTS)
+    z = u if instrument is None else instrument
+    inputs = np.concatenate([np.asarray(velocity, dtype=float).reshape(COMPONENTS), u,
+                             np.asarray(drag, dtype=float).reshape(COMPONENTS),
+                             np.asarray(z, dtype=float).reshape(COMPONENTS)])  # [v, u, D, z]
+    if not (valid and np.all(np.isfinite(inputs))):
         s[_STEPS] = 0.0
         return s
     steps = s[_STEPS]
     s[_STEPS] = steps + 1
+    v = inputs[:COMPONENTS].copy()
     if steps == 0:  # the first velocity after a restart: nothing to difference yet
         s[_V] = v
         return s
-    accel = (v - s[_V]) / period
+    inputs[:COMPONENTS] = (v - s[_V]) / period  # [accel, u, D, z], laid out as the filters [a_f, u_f, D_f, z_f]
     s[_V] = v
     if steps == 1:  # the filters start at the first sample
-        s[_A], s[_U], s[_D], s[_Z] = accel, u, D, z
+        s[_FILTERS] = inputs
     else:
-        alpha = 1.0 - np.exp(-period / settings.filter_time)
-        for part, x in ((_A, accel), (_U, u), (_D, D), (_Z, z)):
-            s[part] += alpha * (x - s[part])
+        s[_FILTERS] += (1.0 - math.exp(-period / settings.filter_time)) * (inputs - s[_FILTERS])
     if steps * period < 3.0 * settings.filter_time:  # the filters' start has not decayed yet
         return s
-    y = np.asarray(inertia, dtype=float) * s[_A] - s[_D]
-    x, w = s[_U], s[_Z]
-    decay = np.exp(-period / settings.forgetting_time)
-    sums = s[_SUMS].reshape(COMPONENTS, _SUMS_PER_COMPONENT)
-    sums[:] = decay * sums + np.stack([np.ones(COMPONENTS), w, x, y, w * w, w * x, w * y, x * x, x * y, y * y], 1)
+    basis = np.empty((4, COMPONENTS))  # [1, z, u, y] per component
+    basis[0] = 1.0
+    basis[1], basis[2] = s[_Z], s[_U]
+    basis[3] = np.asarray(inertia, dtype=float) * s[_A] - s[_D]
+    sums = math.exp(-period / settings.forgetting_time) * s[_SUMS].reshape(COMPONENTS, _SUMS_PER_COMPONENT)
+    sums += (basis[_LEFT] * basis[_RIGHT]).T
     s[_SUMS] = sums.reshape(-1)
     gain, std = gain_fit(sums, settings.filter_time, period)
     accept = np.isfinite(gain) & (std <= settings.max_std)
