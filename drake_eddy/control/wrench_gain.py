@@ -41,7 +41,6 @@ GAIN_SIZE = 2
 
 COMPONENTS = 3
 """The planar components [tau_z, f_x, f_y] (velocities [yaw_rate, v_x, v_y])."""
-_GROUPS = (slice(0, 1), slice(1, 3))  # the components of g_tau and of g_f
 
 MIN_INDEPENDENT = 10.0
 """The fewest effectively independent samples (weight x period / (2 filter_time)) behind a standard error:
