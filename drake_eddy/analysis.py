@@ -290,7 +290,8 @@ def rig_run_summary(scenario, channels, times):
     """What a rig run's log (RunLogger channels and times) says of the tracking: the control stack's
     estimate of the object against the reference, in the rig process's clock (on the rig there is no
     truth; with the ideal sensor's 0.2 mm noise the smoothed estimate is within about 0.05 mm of it),
-    and how long the coils were on."""
+    and how long the coils were on; with the planar stack's logged ``wrench_gains``, the controller's
+    wrench gains (``wrench_gain_summary``)."""
     from drake_eddy.signals import PLANAR_POSITION, YAW
 
     state = channels["estimated_state"]
@@ -305,4 +306,6 @@ def rig_run_summary(scenario, channels, times):
             "estimate_tracking": {"position_error_mean_m": float(np.mean(position)) if len(position) else None,
                                   "position_error_max_m": float(np.max(position)) if len(position) else None,
                                   "heading_error_mean_rad": float(np.mean(heading)) if len(heading) else None},
-            "coils_on_fraction": float(np.mean(np.any(commands[:, :, 0] > 0, axis=1))) if len(times) else 0.0}
+            "coils_on_fraction": float(np.mean(np.any(commands[:, :, 0] > 0, axis=1))) if len(times) else 0.0,
+            **({"wrench_gain": wrench_gain_summary({"wrench_gains_t": times, "wrench_gains": channels["wrench_gains"]})}
+               if "wrench_gains" in channels and len(times) else {})}

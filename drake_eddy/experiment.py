@@ -91,7 +91,8 @@ STACK_LOGS = ("estimated_state", "staleness", "reference", "desired_wrench", "al
 def AddRunLogger(builder, scenario, path, station, stack, operator=None):
     """Adds a RunLogger of the rig's channels at the sensor rate: marker measurement (the station's, or
     with a camera the stack's ArucoEstimator's), realised dipoles, coil health, commands, estimated
-    state, object parameters and, on the rig, the driver's report (signals.DriverReport); and, on
+    state, object parameters, the controller's wrench gains (the planar stack) and, on the rig, the
+    driver's report (signals.DriverReport); and, on
     change (the records replay.replay_run feeds back), what the control stack reads from the station
     and what it sends: replay.DETECTION, the marker measurement the pose smoother reads (with a camera,
     the stack's ArucoEstimator's) and on the rig its detection's stamps (``detection_stamps``,
@@ -108,6 +109,8 @@ def AddRunLogger(builder, scenario, path, station, stack, operator=None):
     health_size = HEALTH_SIZE * len(scenario.rig.coils)
     channels = {"measurement": MEASUREMENT_SIZE, "dipoles": n, "health": health_size,
                 "commands": n, "estimated_state": state_size, "object_parameters": PARAMETERS_SIZE}
+    if stack.HasOutputPort("wrench_gains"):  # the planar stack's wrench-gain estimate
+        channels["wrench_gains"] = stack.GetOutputPort("wrench_gains").size()
     report = "rig.driver_report" if station.HasOutputPort("rig.driver_report") else None
     if report:
         channels["driver_report"] = DriverReport.size
@@ -136,6 +139,8 @@ def AddRunLogger(builder, scenario, path, station, stack, operator=None):
     builder.Connect(stack.GetOutputPort(contract.DIPOLE_COMMANDS), logger.GetInputPort("commands"))
     builder.Connect(stack.GetOutputPort("estimated_state"), logger.GetInputPort("estimated_state"))
     builder.Connect(stack.GetOutputPort("object_parameters"), logger.GetInputPort("object_parameters"))
+    if "wrench_gains" in channels:
+        builder.Connect(stack.GetOutputPort("wrench_gains"), logger.GetInputPort("wrench_gains"))
     if operator is not None:
         builder.Connect(operator, logger.GetInputPort("operator"))
         builder.Connect(operator.get_system().GetOutputPort("clock"), logger.GetInputPort("operator_clock"))

@@ -34,3 +34,7 @@ def test_separate_processes_track_the_square(first, tmp_path):
     mean = summary["estimate_tracking"]["position_error_mean_m"]
     print(f"\n{first} first: estimated position error mean {mean * 1e3:.3f} mm over {summary['duration_s']:.0f} s")
     assert mean < 1.0e-3 and summary["coils_on_fraction"] > 0.8
+    # The rig logs the controller's wrench gains; 40 s is too short for an estimate (it needs 10 effectively
+    # independent 10 s samples), so the controller still uses the model as it is.
+    assert summary["wrench_gain"] == {"torque_final": 1.0, "torque_first_estimate_s": None, "force_final": 1.0,
+                                      "force_first_estimate_s": None}

@@ -23,7 +23,7 @@ from drake_eddy.stations.hardware_station import COMMAND_CHANNEL, DETECTION_CHAN
 from drake_eddy.systems.run_logger import SAMPLE_LEAD, load_run_log, read_run_log
 
 SAMPLE_CHANNELS = {"measurement", "dipoles", "health", "commands", "estimated_state", "object_parameters",
-                   "driver_report"}
+                   "wrench_gains", "driver_report"}
 
 
 @pytest.fixture(scope="module")
@@ -212,3 +212,17 @@ def test_an_input_changed_in_the_log_is_reported_where_it_first_changes_the_comm
     assert cli.main(["replay", str(changed)]) == 1
     out = capsys.readouterr().out
     assert f"first difference at t = {t:.6f} s: coil {index // 5} " in out
+
+
+def test_the_rig_summary_reports_the_logged_wrench_gains(recorded):
+    """The rig's summary (cli's summary.json of a rig run) reads the controller's wrench gains from the run
+    log: 30 s is too short for an estimate, so they are the model's 1, 1 throughout."""
+    from drake_eddy.analysis import rig_run_summary
+    header, channels, times = read_run_log(recorded)
+    np.testing.assert_array_equal(channels["wrench_gains"], 1.0)
+    scenario = load_scenario("diagrams/square.yaml", "SquareCopperAdaptive", "duration: 30.0")
+    summary = rig_run_summary(scenario, channels, times)
+    assert summary["wrench_gain"] == {"torque_final": 1.0, "torque_first_estimate_s": None, "force_final": 1.0,
+                                      "force_first_estimate_s": None}
+    del channels["wrench_gains"]  # a log from before the estimate
+    assert "wrench_gain" not in rig_run_summary(scenario, channels, times)
