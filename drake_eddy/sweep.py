@@ -4,7 +4,9 @@
 with ``dask_address``, on a Dask distributed cluster ("local" starts a LocalCluster), writing each
 trial's run folder under ``out_dir/trials/<id>`` and one row per trial to ``out_dir/results.csv`` as the
 trials finish. A trial that raises is recorded with its error (status "error") and does not stop the
-sweep; a rerun skips the trials already recorded as "ok". The effective scenario of a trial is its
+sweep; a rerun skips the trials already recorded as "ok" by the same code (the ``code_commit`` column,
+provenance.code_version's commit: a trial recorded by other code, or by a CSV without the column, runs
+again). The effective scenario of a trial is its
 scenario with ``seed`` (and the optional ``scenario_text``) applied, so a trial's result depends only
 on its definition: the same on processes and on Dask.
 """
@@ -22,9 +24,10 @@ COLUMNS = ("id", "scenario_file", "scenario_name", "seed", "scenario_text", "sta
            "heading_error_max_rad", "coil_switches_per_minute", "radius_final_m", "sim_time_s", "wall_time_s",
            "position_error_final_m", "orientation_error_mean_rad", "orientation_error_final_rad",
            "radius_error_final", "time_to_2pct_s", "conductivity_final", "conductivity_error_final",
-           "conductivity_time_to_2pct_s")
+           "conductivity_time_to_2pct_s", "code_commit")
 """The results.csv columns: the trial, its status, the summary's tracking errors and, with adaptive
-estimation, the estimate's (analysis.estimate_summary; empty where a run has none, "" for None)."""
+estimation, the estimate's (analysis.estimate_summary; empty where a run has none, "" for None), and the
+code that ran it (provenance.code_version's commit; "" outside a git checkout)."""
 ESTIMATE_COLUMNS = ("radius_final_m", "radius_error_final", "time_to_2pct_s", "conductivity_final",
                     "conductivity_error_final", "conductivity_time_to_2pct_s")
 
@@ -51,9 +54,11 @@ def grid(scenario_file, scenario_names, seeds, scenario_text=""):
 def run_trial(trial, out_dir):
     """Runs one trial (in the worker) and returns its CSV row; an exception becomes an "error" row."""
     from drake_eddy.experiment import run_experiment
+    from drake_eddy.provenance import code_version
     from drake_eddy.scenario import load_scenario
 
-    row = {**asdict(trial), "id": trial.id, "status": "ok", "error": ""}
+    row = {**asdict(trial), "id": trial.id, "status": "ok", "error": "",
+           "code_commit": code_version()["commit"] or ""}
     start = time.perf_counter()
     try:
         text = f"seed: {trial.seed}\n" + (trial.scenario_text or "")
@@ -78,15 +83,32 @@ def read_results(path):
         return list(csv.DictReader(f))
 
 
+def reusable(row, commit):
+    """A results.csv row a rerun keeps: recorded "ok" by the code of ``commit`` (code_version's; None
+    outside a git checkout, where any "ok" row is kept)."""
+    return row["status"] == "ok" and (commit is None or row.get("code_commit") == commit)
+
+
 def run_sweep(trials, out_dir, workers=2, dask_address=None, progress=True):
-    """Runs the trials not yet recorded as "ok" in ``out_dir/results.csv`` and appends their rows.
-    Returns all rows (earlier ones included)."""
+    """Runs the trials not yet recorded as "ok" by this code in ``out_dir/results.csv`` and appends their
+    rows (a trial recorded by other code runs again, and its row is replaced). Returns all rows (earlier ones
+    included)."""
+    from drake_eddy.provenance import code_version
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results = out / "results.csv"
-    done = {row["id"] for row in read_results(results) if row["status"] == "ok"}
-    kept = [row for row in read_results(results) if row["status"] == "ok"]
+    commit = code_version()["commit"]
+    earlier = read_results(results)
+    kept = [row for row in earlier if reusable(row, commit)]
+    done = {row["id"] for row in kept}
     todo = [t for t in trials if t.id not in done]
+    stale = sorted({row["id"] for row in earlier if row["status"] == "ok" and row["id"] not in done}
+                   & {t.id for t in trials})
+    if stale and progress:
+        print(f"{len(stale)} trials recorded by other code run again (this is "
+              f"{'commit ' + commit[:12] if commit else 'unknown code'}): {', '.join(stale[:5])}"
+              + (", ..." if len(stale) > 5 else ""), flush=True)
     with results.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         writer.writeheader()

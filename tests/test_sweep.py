@@ -51,6 +51,32 @@ def test_rerun_skips_finished_trials(trials, tmp_path, capsys):
     assert "2 trials" in printed and "| SquareCopper | 2 |" in printed  # and the table per scenario
 
 
+def test_a_trial_recorded_by_other_code_runs_again(trials, tmp_path, capsys):
+    """A rerun keeps a finished trial only when the same code recorded it (the code_commit column): rows
+    from another commit, or from a CSV written before the column, run again and are replaced."""
+    import csv
+
+    from drake_eddy.provenance import code_version
+    from drake_eddy.sweep import COLUMNS
+
+    out = tmp_path / "sweep"
+    (row,) = run_sweep(trials[:1], out, workers=1, progress=False)
+    assert row["code_commit"] == (code_version()["commit"] or "")
+    if not row["code_commit"]:
+        pytest.skip("outside a git checkout every finished trial is kept")
+    with (out / "results.csv").open("w", newline="") as f:  # as if an older commit had recorded it
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerow({**row, "code_commit": "0" * 40, "position_error_mean_m": "1.0"})
+    capsys.readouterr()
+    (rerun,) = run_sweep(trials[:1], out, workers=1, progress=True)
+    printed = capsys.readouterr().out
+    assert "1 trials recorded by other code run again" in printed and trials[0].id in printed
+    assert rerun["code_commit"] == row["code_commit"] and rerun["position_error_mean_m"] == row["position_error_mean_m"]
+    assert len(read_results(out / "results.csv")) == 1  # replaced, not added
+    assert run_sweep(trials[:1], out, workers=1, progress=False) == [rerun]  # now it is kept
+
+
 def test_condition_table_of_known_rows():
     """Per scenario the mean and min-max over its ok trials; failed trials and empty cells left out."""
     def row(name, seed, position_mm, heading_deg, status="ok", radius=""):
