@@ -143,7 +143,8 @@ class WrenchController(LeafSystem):
     ``staleness`` (1) [s] since the last valid pose, and ``allocation_info`` (4, signals.AllocationInfo)
     of the allocator's last step (coil -1: all coils off).
     Output ports (state, updated every ``period`` s; no direct feedthrough): ``desired_wrench`` (6)
-    [tau; f] (``tracking_wrench``), ``reference`` (6) [x, y, yaw, vx, vy, yaw_rate] of the trajectory at
+    [tau; f] (``tracking_wrench``; divided by the wrench gains, below), ``reference`` (6)
+    [x, y, yaw, vx, vy, yaw_rate] of the trajectory at
     the update, for logging, and ``integral`` (3) [m s, m s, rad s], the integrated pose error. A
     non-finite estimate or parameter gives a zero wrench.
     Optional input port ``reference_clock`` (signals.ReferenceClock [tau [s], rate]): the trajectory is
