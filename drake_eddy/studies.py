@@ -123,21 +123,16 @@ def ranking(results):
                                           + metrics[c]["conductivity_error"])), metrics
 
 
-def metrics_of(results, condition):
-    """condition_metrics of one condition of ``results``."""
-    return condition_metrics(results[condition])
-
-
 def verdict(results):
     """One line per noise level: the best condition (``ranking``) and where the paper's choice ranks."""
     lines = []
     for noise in NOISE_LEVELS:
-        order, _ = ranking({c: rows for c, rows in results.items() if c.noise == noise})
+        order, metrics = ranking({c: rows for c, rows in results.items() if c.noise == noise})
         if not order:
             continue
         cells = [(c.method, c.batch) for c in order]
         paper = cells.index(PAPER_CHOICE) + 1 if PAPER_CHOICE in cells else None
-        if not np.isfinite(metrics_of(results, order[0])["settled_s"]):
+        if not np.isfinite(metrics[order[0]]["settled_s"]):
             lines.append(f"{noise}: no condition keeps both within 2% to the end")
             continue
         lines.append(f"{noise}: best {order[0].method} x {order[0].batch}; the paper's {PAPER_CHOICE[0]} x "
