@@ -29,7 +29,25 @@ _T, _POSE, _A, _B, _D, _F = 1, slice(2, 5), slice(5, 11), slice(11, 17), slice(1
 _ROW = 24
 
 
-class AdaptiveEstimator(LeafSystem):
+class OnlineStep:
+    """The step both online estimators (AdaptiveEstimator, SpatialAdaptiveEstimator) take on their samples:
+    with at least ``_min_samples`` of them, control.adaptive.estimator_update from the discrete states
+    ``_params`` and ``_momentum``, written back unless the step was not finite (the estimate is kept)."""
+
+    def _take_step(self, context, discrete_state, samples):
+        if samples is None or len(samples) < self._min_samples:
+            return
+        params = context.get_discrete_state(self._params).get_value().copy()
+        velocity = context.get_discrete_state(self._momentum).get_value().copy()
+        update = estimator_update(self._method, samples, params, self._mass_model, self._bounds, self._weights,
+                                  self._loss, velocity, estimate_conductivity=self._estimate_conductivity,
+                                  max_radius_std=self._max_radius_std, max_relative_step=self._max_relative_step)
+        if update is not None:
+            discrete_state.get_mutable_vector(self._params).set_value(update[0])
+            discrete_state.get_mutable_vector(self._momentum).set_value(update[1])
+
+
+class AdaptiveEstimator(OnlineStep, LeafSystem):
     """Estimates lambda = (radius, conductivity) online, one projected optimisation step per update.
 
     Input ports: ``estimated_state`` (6) [x, y, yaw, vx, vy, yaw_rate] (PoseSmoother), ``dipoles`` (5N)
@@ -164,15 +182,5 @@ class AdaptiveEstimator(LeafSystem):
                              basis=(np.array(a_sums), np.array(b_sums)), known=np.array(d_sums))
 
     def _step(self, context, discrete_state):
-        params = context.get_discrete_state(self._params).get_value().copy()
         records = context.get_discrete_state(self._records).get_value().reshape(self._rows, _ROW)
-        samples = self.samples(records[records[:, _T] > 0])
-        if samples is None or len(samples) < self._min_samples:
-            return
-        velocity = context.get_discrete_state(self._momentum).get_value().copy()
-        update = estimator_update(self._method, samples, params, self._mass_model, self._bounds, self._weights,
-                                  self._loss, velocity, estimate_conductivity=self._estimate_conductivity,
-                                  max_radius_std=self._max_radius_std, max_relative_step=self._max_relative_step)
-        if update is not None:
-            discrete_state.get_mutable_vector(self._params).set_value(update[0])
-            discrete_state.get_mutable_vector(self._momentum).set_value(update[1])
+        self._take_step(context, discrete_state, self.samples(records[records[:, _T] > 0]))

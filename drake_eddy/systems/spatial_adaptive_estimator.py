@@ -4,7 +4,7 @@
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_eddy.control.adaptive import METHODS, estimator_update
+from drake_eddy.control.adaptive import METHODS
 from drake_eddy.control.spatial_adaptive import RECORD_TIME, record_size, spatial_record, spatial_window_samples
 from drake_eddy.physics.checks import check_positives
 from drake_eddy.signals import (
@@ -20,9 +20,10 @@ from drake_eddy.signals import (
     measurement_rotation,
     measurement_valid,
 )
+from drake_eddy.systems.adaptive_estimator import OnlineStep
 
 
-class SpatialAdaptiveEstimator(LeafSystem):
+class SpatialAdaptiveEstimator(OnlineStep, LeafSystem):
     """Estimates lambda = (radius, conductivity) of the free object online, one projected optimisation
     step per update (the planar AdaptiveEstimator's method, with 6-DOF windows: control.spatial_adaptive).
 
@@ -132,15 +133,5 @@ class SpatialAdaptiveEstimator(LeafSystem):
         count.set_value(count.get_value() + 1.0)
 
     def _step(self, context, discrete_state):
-        params = context.get_discrete_state(self._params).get_value().copy()
-        samples = self.samples(context)
-        if samples is None or len(samples) < self._min_samples:
-            return
-        velocity = context.get_discrete_state(self._momentum).get_value().copy()
-        update = estimator_update(self._method, samples, params, self._mass_model, self._bounds, self._weights,
-                                  self._loss, velocity, estimate_conductivity=self._estimate_conductivity,
-                                  max_radius_std=self._max_radius_std, max_relative_step=self._max_relative_step)
-        if update is not None:
-            discrete_state.get_mutable_vector(self._params).set_value(update[0])
-            discrete_state.get_mutable_vector(self._momentum).set_value(update[1])
+        self._take_step(context, discrete_state, self.samples(context))
 
