@@ -49,6 +49,17 @@ def drag_feed_forward(reference, drag):
     return -drag_wrench(reference_spatial_velocity(reference), *drag)
 
 
+def feed_forward_wrench(reference, mass, yaw_inertia, drag=None):
+    """The feed-forward part of ``tracking_wrench`` (6, world): the believed mass matrix times the
+    reference's acceleration, plus the believed drag's feed-forward (``drag_feed_forward``; None: none)."""
+    wrench = np.zeros(WRENCH_SIZE)
+    wrench[2] = yaw_inertia * reference.yaw_acceleration
+    wrench[FORCE][:2] = mass * reference.acceleration
+    if drag is not None:
+        wrench += drag_feed_forward(reference, drag)
+    return wrench
+
+
 def tracking_wrench(reference, state, mass, yaw_inertia, kp, kd, kp_yaw, kd_yaw, *, integral=None, ki=0.0,
                     ki_yaw=0.0, drag=None):
     """Desired planar wrench [tau; f] (6, world, about the object centre): the PID law on the pose error
@@ -64,15 +75,13 @@ def tracking_wrench(reference, state, mass, yaw_inertia, kp, kd, kp_yaw, kd_yaw,
     (None: zero); ``drag`` the four coefficients of ``drag_feed_forward`` (None: no feed-forward)."""
     x = np.asarray(state, dtype=float)
     z = np.zeros(INTEGRAL_SIZE) if integral is None else np.asarray(integral, dtype=float)
-    accel = (reference.acceleration + kp * (reference.position - x[PLANAR_POSITION])
-             + kd * (reference.velocity - x[PLANAR_LINEAR_VELOCITY]) + ki * z[INTEGRAL_POSITION])
-    alpha = (reference.yaw_acceleration + kp_yaw * wrap_angle(reference.yaw - x[YAW])
-             + kd_yaw * (reference.yaw_rate - x[YAW_RATE]) + ki_yaw * z[INTEGRAL_YAW])
-    wrench = np.zeros(WRENCH_SIZE)
-    wrench[2] = yaw_inertia * alpha  # tau_z
-    wrench[FORCE][:2] = mass * accel
-    if drag is not None:
-        wrench += drag_feed_forward(reference, drag)
+    accel = (kp * (reference.position - x[PLANAR_POSITION]) + kd * (reference.velocity - x[PLANAR_LINEAR_VELOCITY])
+             + ki * z[INTEGRAL_POSITION])
+    alpha = (kp_yaw * wrap_angle(reference.yaw - x[YAW]) + kd_yaw * (reference.yaw_rate - x[YAW_RATE])
+             + ki_yaw * z[INTEGRAL_YAW])
+    wrench = feed_forward_wrench(reference, mass, yaw_inertia, drag)
+    wrench[2] += yaw_inertia * alpha  # tau_z
+    wrench[FORCE][:2] += mass * accel
     return wrench
 
 
@@ -234,7 +243,8 @@ class WrenchController(LeafSystem):
         self._gain_index = self.DeclareDiscreteState(initial_gain_state())
         # The feed-forward parts of the last two requests (the gain estimate's instrument)
         self._feed_forward_index = self.DeclareDiscreteState(2 * WRENCH_SIZE)
-        self._belief_index = self.DeclareDiscreteState(np.full(PARAMETERS_SIZE, np.nan))  # the estimate's
+        # The belief the gain estimate began with (NaN: none yet)
+        self._belief_index = self.DeclareDiscreteState(np.full(PARAMETERS_SIZE, np.nan))
         self.DeclareVectorOutputPort("wrench_gains", GAIN_SIZE, self._calc_gains,
                                      {self.discrete_state_ticket(self._gain_index)})
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
@@ -320,7 +330,7 @@ class WrenchController(LeafSystem):
                     gain_state, belief = initial_gain_state(), parameters.copy()
                 discrete_state.get_mutable_vector(self._belief_index).set_value(belief)
                 gain_state = self._estimate_gains(context, state, mass, yaw_inertia, fresh_and_on, gain_state)
-                feed_forward = tracking_wrench(sample, state, mass, yaw_inertia, 0.0, 0.0, 0.0, 0.0, drag=self._drag)
+                feed_forward = feed_forward_wrench(sample, mass, yaw_inertia, self._drag)
                 scale = np.repeat(1.0 / gains_of(gain_state), 3)  # [g_tau] * 3 + [g_f] * 3
                 wrench *= scale  # ask the model for what makes the coils realise the tracking wrench
                 feed_forward *= scale

@@ -364,3 +364,21 @@ def test_a_change_of_belief_restarts_the_gain_estimate():
         np.testing.assert_array_equal(new.get_vector(4).value()[-2:], expected)
         belief = new.get_vector(6).value()
         np.testing.assert_array_equal(belief, [0.02, 5.8e7] if expected[0] == 0.5 else [radius, 5.8e7])
+
+
+def test_the_feed_forward_part_is_the_tracking_wrench_on_the_reference():
+    """On the reference (no pose or rate error, no integral) the tracking wrench is its feed-forward part:
+    the believed mass matrix times the reference's acceleration plus the drag feed-forward."""
+    from drake_eddy.systems.wrench_controller import feed_forward_wrench
+    trajectory = square([0, 0], 0.1, 5e-4, 0.02, 1e-4)
+    drag = (0.02, 0.5, 2e-5, 0.0)
+    for t in (2.0, 100.0):  # accelerating along the first edge, then cruising (the drag alone)
+        sample = trajectory.sample(t)
+        on_track = np.array([*sample.position, sample.yaw, *sample.velocity, sample.yaw_rate])
+        ff = feed_forward_wrench(sample, 0.4, 3e-4, drag)
+        np.testing.assert_allclose(tracking_wrench(sample, on_track, 0.4, 3e-4, 0.1, 0.2, 0.3, 0.4, drag=drag), ff,
+                                   rtol=1e-12, atol=1e-18)
+        expected = np.zeros(6)
+        expected[2], expected[3:5] = 3e-4 * sample.yaw_acceleration, 0.4 * sample.acceleration
+        np.testing.assert_allclose(ff, expected - drag_wrench(reference_spatial_velocity(sample), *drag), atol=1e-18)
+        assert np.linalg.norm(ff) > 0
