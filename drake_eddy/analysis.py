@@ -302,10 +302,12 @@ def rig_run_summary(scenario, channels, times):
     position = np.linalg.norm(state[:, PLANAR_POSITION] - reference.position, axis=1)[tracked]
     heading = np.abs(wrap_angle(state[:, YAW] - reference.yaw))[tracked]
     commands = channels["commands"].reshape(len(times), -1, 5)
-    return {"duration_s": float(times[-1]) if len(times) else 0.0,
-            "estimate_tracking": {"position_error_mean_m": float(np.mean(position)) if len(position) else None,
-                                  "position_error_max_m": float(np.max(position)) if len(position) else None,
-                                  "heading_error_mean_rad": float(np.mean(heading)) if len(heading) else None},
-            "coils_on_fraction": float(np.mean(np.any(commands[:, :, 0] > 0, axis=1))) if len(times) else 0.0,
-            **({"wrench_gain": wrench_gain_summary({"wrench_gains_t": times, "wrench_gains": channels["wrench_gains"]})}
-               if "wrench_gains" in channels and len(times) else {})}
+    summary = {"duration_s": float(times[-1]) if len(times) else 0.0,
+               "estimate_tracking": {"position_error_mean_m": float(np.mean(position)) if len(position) else None,
+                                     "position_error_max_m": float(np.max(position)) if len(position) else None,
+                                     "heading_error_mean_rad": float(np.mean(heading)) if len(heading) else None},
+               "coils_on_fraction": float(np.mean(np.any(commands[:, :, 0] > 0, axis=1))) if len(times) else 0.0}
+    if "wrench_gains" in channels and len(times):
+        summary["wrench_gain"] = wrench_gain_summary({"wrench_gains_t": times,
+                                                      "wrench_gains": channels["wrench_gains"]})
+    return summary

@@ -361,11 +361,8 @@ def integral_bandwidth(scenario):
 def wrench_gain_settings(config):
     """The control.wrench_gain.GainSettings of a WrenchGainConfig (ValueError naming the bad value)."""
     from drake_eddy.control.wrench_gain import GainSettings
-    bounds = list(config.bounds)
-    if len(bounds) != 2:
-        raise ValueError(f"bounds must be [lo, hi], got {config.bounds!r}")
     return GainSettings(float(config.filter_time), float(config.forgetting_time), float(config.max_std),
-                        tuple(float(b) for b in bounds))
+                        tuple(config.bounds))
 
 
 def _wrench_gain_problems(scenario):

@@ -54,11 +54,9 @@ def grid(scenario_file, scenario_names, seeds, scenario_text=""):
 def run_trial(trial, out_dir):
     """Runs one trial (in the worker) and returns its CSV row; an exception becomes an "error" row."""
     from drake_eddy.experiment import run_experiment
-    from drake_eddy.provenance import code_version
     from drake_eddy.scenario import load_scenario
 
-    row = {**asdict(trial), "id": trial.id, "status": "ok", "error": "",
-           "code_commit": code_version()["commit"] or ""}
+    row = {**asdict(trial), "id": trial.id, "status": "ok", "error": ""}
     start = time.perf_counter()
     try:
         text = f"seed: {trial.seed}\n" + (trial.scenario_text or "")
@@ -68,6 +66,7 @@ def run_trial(trial, out_dir):
         estimate = summary.get("estimate", {})
         row.update({key: "" if estimate.get(key) is None else estimate[key] for key in ESTIMATE_COLUMNS})
         row["sim_time_s"] = summary["sim_time_s"]
+        row["code_commit"] = summary["code"]["commit"] or ""  # the code that ran it (provenance.code_version)
     except Exception as e:  # noqa: BLE001 (a failed trial is recorded, not fatal)
         row["status"], row["error"] = "error", f"{type(e).__name__}: {e} | {traceback.format_exc(limit=2)!r}"
     row["wall_time_s"] = time.perf_counter() - start

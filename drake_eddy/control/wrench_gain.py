@@ -71,7 +71,10 @@ class GainSettings:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        lo, hi = (float(b) for b in np.asarray(self.bounds, dtype=float).reshape(2))
+        bounds = np.asarray(self.bounds, dtype=float).reshape(-1)
+        if bounds.shape != (2,):
+            raise ValueError(f"bounds must be (lo, hi), got {self.bounds!r}")
+        lo, hi = float(bounds[0]), float(bounds[1])
         if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= 1 <= hi):
             raise ValueError(f"bounds must be (lo, hi) with 0 < lo <= 1 <= hi, got {self.bounds!r}")
         object.__setattr__(self, "bounds", (lo, hi))

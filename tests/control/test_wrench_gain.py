@@ -138,7 +138,8 @@ def test_in_a_closed_loop_the_instrument_removes_the_noise_bias_of_least_squares
 
 
 @pytest.mark.parametrize("kwargs", [dict(filter_time=0.0), dict(forgetting_time=-1.0), dict(max_std=np.nan),
-                                    dict(bounds=(1.5, 4.0)), dict(bounds=(0.0, 2.0)), dict(bounds=(0.5, 0.9))])
+                                    dict(bounds=(1.5, 4.0)), dict(bounds=(0.0, 2.0)), dict(bounds=(0.5, 0.9)),
+                                    dict(bounds=(0.5,)), dict(bounds=(0.5, 1.0, 2.0))])
 def test_bad_settings_are_refused(kwargs):
     with pytest.raises(ValueError):
         GainSettings(**kwargs)
